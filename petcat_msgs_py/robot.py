@@ -1,0 +1,59 @@
+"""Unitree Go1 constants shared by every tier: joint order, limits, timing, home pose.
+
+One concept, one place: the model builder, the physics core, the skills and a real-robot
+driver all read these numbers from here. Values are the Go1 facts (Unitree SDK order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")
+JOINT_KINDS: tuple[str, ...] = ("hip", "thigh", "calf")
+JOINT_NAMES: tuple[str, ...] = tuple(
+    f"{leg}_{kind}_joint" for leg in LEG_NAMES for kind in JOINT_KINDS
+)
+NUM_JOINTS = len(JOINT_NAMES)
+
+# Control and physics timing (DESIGN.md section 3).
+PHYSICS_DT = 0.004
+CONTROL_DT = 0.02
+SUBSTEPS = round(CONTROL_DT / PHYSICS_DT)
+WATCHDOG_TIMEOUT = 0.1
+
+# Per-joint limits, tiled over the four legs in JOINT_NAMES order.
+_HIP_RANGE = (-0.863, 0.863)
+_THIGH_RANGE = (-0.686, 4.501)
+_CALF_RANGE = (-2.818, -0.888)
+JOINT_LOWER = np.array([_HIP_RANGE[0], _THIGH_RANGE[0], _CALF_RANGE[0]] * 4)
+JOINT_UPPER = np.array([_HIP_RANGE[1], _THIGH_RANGE[1], _CALF_RANGE[1]] * 4)
+EFFORT_LIMIT = np.array([23.7, 23.7, 35.55] * 4)
+# Go1 motors reach about 30 rad/s at the joint; commanded velocities beyond that are bogus.
+VELOCITY_LIMIT = np.array([30.1, 30.1, 20.0] * 4)
+
+# Gains a command may carry. Unitree's low-level API accepts Kp up to a few hundred; we cap
+# lower because nothing in this project needs more and a typo should not reach a motor.
+KP_MAX = 200.0
+KD_MAX = 20.0
+# Damping mode used by the watchdog (the real robot's safe mode): no stiffness, some damping.
+DAMPING_KD = 2.0
+
+# Standing pose (trunk z 0.278 m), FR FL RR RL x hip thigh calf.
+HOME_POSE = np.array([0.1, 0.9, -1.8, -0.1, 0.9, -1.8, 0.1, 0.9, -1.8, -0.1, 0.9, -1.8])
+HOME_TRUNK_HEIGHT = 0.278
+# Belly on the floor, legs folded (trunk z about 0.058 m).
+BELLY_POSE = np.array(
+    [-0.35, 1.18, -2.80, 0.35, 1.18, -2.80, -0.38, 1.17, -2.79, 0.38, 1.17, -2.79]
+)
+
+# Position servo gains the walking teacher was trained with (its joint damping of 0.5 is
+# part of the model, so its commands carry kd 0).
+TEACHER_KP = 35.0
+
+# The IMU sits off the trunk origin, unrotated (so imu_link and base_link share axes).
+IMU_OFFSET = np.array([-0.01592, -0.06659, -0.00617])
+
+
+def leg_joint_index(leg: str, kind: str) -> int:
+    """Index of one joint in JOINT_NAMES, e.g. leg_joint_index("RL", "calf") == 11."""
+    return JOINT_NAMES.index(f"{leg}_{kind}_joint")

@@ -1,0 +1,271 @@
+"""Physics core (no rclpy): the Go1 in its room, the motor model, the watchdog, the sensors.
+
+Training envs, evaluation scripts, tests and the sim node all drive the robot through this
+class. Each physics step (dt 0.004 s) MuJoCo applies, per motor,
+
+    tau = clip(kp (q* - q) + kd (dq* - dq) + tau_ff, -effort_limit, effort_limit)
+
+as the Go1's motor drivers do: ``apply_command`` writes the command's gains into the
+actuators' affine bias and its targets into ``ctrl``, so the PD runs inside ``mj_step`` at
+the full physics rate with no Python in the loop. If no valid command arrives for
+``WATCHDOG_TIMEOUT`` (0.1 s of sim time) the core switches to damping (kp 0, kd > 0), the
+real robot's safe mode, and stays there until the next valid command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from petcat_msgs_py import robot
+from petcat_msgs_py.types import (
+    BaseSample,
+    ImuSample,
+    JointSample,
+    MotorCommand,
+    RobotState,
+    quat_to_matrix,
+)
+from petcat_sim import scene as scene_mod
+
+
+@dataclass
+class FallenResetConfig:
+    """Random fallen states: orientation, joints, drop height, settling."""
+
+    drop_height: tuple[float, float] = (0.3, 0.5)
+    #: fraction of each joint's range the random angles are drawn from (centred)
+    joint_range_fraction: float = 0.9
+    settle_time: float = 1.5
+
+
+@dataclass
+class WatchdogStats:
+    trips: int = 0
+    engaged_at: float | None = None
+    released_at: float | None = None
+    history: list[tuple[float, float]] = field(default_factory=list)  # (engaged, released)
+
+
+class PhysicsCore:
+    """The Go1 + living room in MuJoCo with the contract's motor model and sensors."""
+
+    def __init__(
+        self,
+        scene: str = "living_room",
+        seed: int = 0,
+        model: mujoco.MjModel | None = None,
+    ) -> None:
+        self.model = model if model is not None else scene_mod.load_model(scene)
+        self.data = mujoco.MjData(self.model)
+        self.rng = np.random.default_rng(seed)
+        m = self.model
+        jnt_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in robot.JOINT_NAMES]
+        if min(jnt_ids) < 0:
+            raise ValueError("model lacks one of the contract's joints " f"{robot.JOINT_NAMES}")
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jnt_ids])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jnt_ids])
+        act_ids = [m.joint(n).id for n in robot.JOINT_NAMES]
+        self._act = np.array(
+            [int(np.flatnonzero(m.actuator_trnid[:, 0] == j)[0]) for j in act_ids]
+        )
+        self._trunk = m.body("trunk").id
+        base = m.joint("base")
+        self._base_q, self._base_v = base.qposadr[0], base.dofadr[0]
+        self._sens = {n: (m.sensor(n).adr[0], m.sensor(n).dim[0]) for n in
+                      ("gyro", "accelerometer", "orientation")}
+        try:
+            ball = m.joint("ball")
+            self._ball_q, self._ball_v = int(ball.qposadr[0]), int(ball.dofadr[0])
+        except KeyError:
+            self._ball_q = self._ball_v = None
+        self._command = MotorCommand.damping()
+        self._last_command_time = 0.0
+        self.watchdog = WatchdogStats()
+        self._damping_engaged = False
+        self.commands_applied = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def has_ball(self) -> bool:
+        return self._ball_q is not None
+
+    @property
+    def damping_engaged(self) -> bool:
+        """True while the watchdog holds the motors in damping mode."""
+        return self._damping_engaged
+
+    @property
+    def command(self) -> MotorCommand:
+        """The command the motors are executing now (damping when the watchdog tripped)."""
+        return self._command
+
+    # ------------------------------------------------------------------ resets
+    def reset(
+        self,
+        pose: str = "home",
+        xy: tuple[float, float] = (0.0, 0.0),
+        yaw: float = 0.0,
+    ) -> RobotState:
+        """Standing on ``xy`` facing ``yaw`` (pose "home") or lying belly down ("belly")."""
+        mujoco.mj_resetData(self.model, self.data)
+        d = self.data
+        if pose == "home":
+            joints, height = robot.HOME_POSE, robot.HOME_TRUNK_HEIGHT
+        elif pose == "belly":
+            joints, height = robot.BELLY_POSE, 0.06
+        else:
+            raise ValueError(f"unknown pose {pose!r}; use 'home', 'belly' or reset_fallen()")
+        d.qpos[self._base_q:self._base_q + 3] = (xy[0], xy[1], height)
+        d.qpos[self._base_q + 3:self._base_q + 7] = (np.cos(yaw / 2), 0, 0, np.sin(yaw / 2))
+        d.qpos[self._qadr] = joints
+        self._hold(joints)
+        mujoco.mj_forward(self.model, d)
+        return self.state()
+
+    def reset_fallen(
+        self,
+        rng: np.random.Generator | None = None,
+        config: FallenResetConfig | None = None,
+    ) -> RobotState:
+        """Drop the robot from 0.3-0.5 m in a uniformly random orientation with random joint
+        angles, let it settle limp (damping), and return the settled state. Seeded by ``rng``
+        (defaults to the core's own generator)."""
+        rng = self.rng if rng is None else rng
+        cfg = config or FallenResetConfig()
+        mujoco.mj_resetData(self.model, self.data)
+        d = self.data
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        mid = (robot.JOINT_LOWER + robot.JOINT_UPPER) / 2
+        half = (robot.JOINT_UPPER - robot.JOINT_LOWER) / 2 * cfg.joint_range_fraction
+        joints = rng.uniform(mid - half, mid + half)
+        d.qpos[self._base_q:self._base_q + 3] = (0.0, 0.0, rng.uniform(*cfg.drop_height))
+        d.qpos[self._base_q + 3:self._base_q + 7] = quat
+        d.qpos[self._qadr] = joints
+        mujoco.mj_forward(self.model, d)
+        settle = MotorCommand.damping(q=joints)
+        steps = int(round(cfg.settle_time / robot.CONTROL_DT))
+        for _ in range(steps):
+            self.apply_command(settle)
+            self.step(robot.SUBSTEPS)
+        return self.state()
+
+    def _hold(self, joints: np.ndarray) -> None:
+        """Start from a stiff hold of ``joints`` so the first 100 ms are well-defined."""
+        self._damping_engaged = False
+        self._last_command_time = self.time
+        self._write_command(MotorCommand.create(q=joints, kp=robot.TEACHER_KP, kd=0.5))
+
+    # ------------------------------------------------------------------ control
+    def apply_command(self, cmd: MotorCommand) -> None:
+        """Hand a validated command to the motors; it runs until replaced or timed out."""
+        self._last_command_time = self.time
+        if self._damping_engaged:
+            self._damping_engaged = False
+            self.watchdog.released_at = self.time
+            self.watchdog.history.append((self.watchdog.engaged_at or 0.0, self.time))
+        self._write_command(cmd)
+        self.commands_applied += 1
+
+    def _write_command(self, cmd: MotorCommand) -> None:
+        m, d = self.model, self.data
+        m.actuator_biasprm[self._act, 1] = -cmd.kp
+        m.actuator_biasprm[self._act, 2] = -cmd.kd
+        d.ctrl[self._act] = cmd.kp * cmd.q + cmd.kd * cmd.dq + cmd.tau
+        self._command = cmd
+
+    def _engage_damping(self) -> None:
+        self._damping_engaged = True
+        self.watchdog.trips += 1
+        self.watchdog.engaged_at = self.time
+        self._write_command(MotorCommand.damping(q=self.data.qpos[self._qadr]))
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps, engaging damping exactly when the watchdog expires."""
+        remaining = int(n)
+        while remaining > 0:
+            if not self._damping_engaged:
+                left = robot.WATCHDOG_TIMEOUT - (self.time - self._last_command_time)
+                steps_to_trip = int(np.ceil(left / robot.PHYSICS_DT - 1e-6))
+                if steps_to_trip <= 0:
+                    self._engage_damping()
+                    continue
+                chunk = min(remaining, steps_to_trip)
+            else:
+                chunk = remaining
+            mujoco.mj_step(self.model, self.data, nstep=chunk)
+            remaining -= chunk
+
+    def step_control(self, cmd: MotorCommand) -> RobotState:
+        """Apply ``cmd`` and advance one control period (5 physics steps)."""
+        self.apply_command(cmd)
+        self.step(robot.SUBSTEPS)
+        return self.state()
+
+    # ------------------------------------------------------------------ sensing
+    def _sensor(self, name: str) -> np.ndarray:
+        adr, dim = self._sens[name]
+        return self.data.sensordata[adr:adr + dim].copy()
+
+    def state(self) -> RobotState:
+        d = self.data
+        quat = d.qpos[self._base_q + 3:self._base_q + 7].copy()
+        quat /= np.linalg.norm(quat)
+        rot = quat_to_matrix(quat)
+        imu_quat = self._sensor("orientation")
+        imu_quat /= np.linalg.norm(imu_quat)
+        return RobotState(
+            stamp=self.time,
+            joints=JointSample(
+                position=d.qpos[self._qadr].copy(),
+                velocity=d.qvel[self._vadr].copy(),
+                effort=d.actuator_force[self._act].copy(),
+            ),
+            imu=ImuSample(
+                orientation=imu_quat,
+                angular_velocity=self._sensor("gyro"),
+                linear_acceleration=self._sensor("accelerometer"),
+            ),
+            base=BaseSample(
+                position=d.qpos[self._base_q:self._base_q + 3].copy(),
+                orientation=quat,
+                linear_velocity=rot.T @ d.qvel[self._base_v:self._base_v + 3],
+                angular_velocity=d.qvel[self._base_v + 3:self._base_v + 6].copy(),
+            ),
+        )
+
+    def ball_position(self) -> np.ndarray | None:
+        if self._ball_q is None:
+            return None
+        return self.data.qpos[self._ball_q:self._ball_q + 3].copy()
+
+    def ball_velocity(self) -> np.ndarray | None:
+        if self._ball_v is None:
+            return None
+        return self.data.qvel[self._ball_v:self._ball_v + 3].copy()
+
+    def place_ball(self, xyz: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        if self._ball_q is None:
+            raise RuntimeError("this scene has no ball; load scene 'living_room'")
+        self.data.qpos[self._ball_q:self._ball_q + 3] = xyz
+        self.data.qpos[self._ball_q + 3:self._ball_q + 7] = (1, 0, 0, 0)
+        self.data.qvel[self._ball_v:self._ball_v + 6] = 0.0
+        if velocity is not None:
+            self.data.qvel[self._ball_v:self._ball_v + 3] = velocity
+        mujoco.mj_forward(self.model, self.data)
+
+    def push(self, velocity_world: np.ndarray) -> None:
+        """Add ``velocity_world`` (m/s, world frame) to the trunk: a shove."""
+        self.data.qvel[self._base_v:self._base_v + 3] += np.asarray(velocity_world)
+
+    def foot_heights(self) -> np.ndarray:
+        """World z of the four foot sites (FR, FL, RR, RL)."""
+        return np.array([self.data.site(leg).xpos[2] for leg in robot.LEG_NAMES])
