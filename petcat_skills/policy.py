@@ -1,0 +1,165 @@
+"""Learned-policy artifacts: TorchScript files with their contract metadata embedded.
+
+A policy file is a ``torch.jit.ScriptModule`` mapping an observation ``[B, N]`` float32
+tensor to actions ``[B, 12]``; joint targets are ``default_pose + action_scale * action``.
+The metadata (``petcat_policy.json`` inside the file's extra files) says how to build the
+observation and drive the motors, and ``load_policy`` checks it against the contract before
+the policy may touch the robot.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import pathlib
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from petcat_msgs_py import manifest, robot
+from petcat_skills.observation import PROPRIO_LAYOUT
+
+METADATA_FILE = "petcat_policy.json"
+FORMAT = "petcat-policy/1"
+
+
+class PolicyFormatError(ValueError):
+    """A policy file whose metadata does not match the contract; names the field."""
+
+
+@dataclass
+class PolicyMetadata:
+    skill: str
+    command_names: list[str]
+    command_low: list[float]
+    command_high: list[float]
+    action_scale: float = 0.5
+    default_pose: list[float] = field(default_factory=lambda: robot.HOME_POSE.tolist())
+    kp: list[float] = field(default_factory=lambda: [robot.TEACHER_KP] * robot.NUM_JOINTS)
+    kd: list[float] = field(default_factory=lambda: [0.0] * robot.NUM_JOINTS)
+    control_dt: float = robot.CONTROL_DT
+    joint_names: list[str] = field(default_factory=lambda: list(robot.JOINT_NAMES))
+    observation_layout: list[list] = field(
+        default_factory=lambda: [[n, s] for n, s in PROPRIO_LAYOUT]
+    )
+    provenance: str = ""
+    format: str = FORMAT
+
+    @property
+    def observation_size(self) -> int:
+        return sum(int(s) for _, s in self.observation_layout) + len(self.command_names)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=1)
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "policy") -> PolicyMetadata:
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise PolicyFormatError(f"{source}: metadata is not JSON ({exc})") from None
+        known = set(cls.__dataclass_fields__)
+        missing = [k for k in ("skill", "command_names", "command_low", "command_high")
+                   if k not in raw]
+        if missing:
+            raise PolicyFormatError(f"{source}: metadata lacks field(s) {missing}")
+        meta = cls(**{k: v for k, v in raw.items() if k in known})
+        meta.validate(source)
+        return meta
+
+    def validate(self, source: str = "policy") -> None:
+        """Raise PolicyFormatError naming the first field that breaks the contract."""
+        n = robot.NUM_JOINTS
+
+        def fail(name: str, why: str) -> None:
+            raise PolicyFormatError(f"{source}: metadata field '{name}' {why}")
+
+        if self.format != FORMAT:
+            fail("format", f"is {self.format!r}, this release reads {FORMAT!r}")
+        if list(self.joint_names) != list(robot.JOINT_NAMES):
+            fail("joint_names", f"is {self.joint_names}, the contract order is "
+                 f"{list(robot.JOINT_NAMES)}")
+        if [list(x) for x in self.observation_layout] != [[a, b] for a, b in PROPRIO_LAYOUT]:
+            fail("observation_layout", f"is {self.observation_layout}, the shared observation "
+                 f"function builds {[[a, b] for a, b in PROPRIO_LAYOUT]}")
+        k = len(self.command_names)
+        if len(self.command_low) != k or len(self.command_high) != k:
+            fail("command_low/command_high", f"must have {k} entries like command_names")
+        if abs(self.control_dt - robot.CONTROL_DT) > 1e-9:
+            fail("control_dt", f"is {self.control_dt}, the executor runs at {robot.CONTROL_DT}")
+        for name, values, lo, hi in (
+            ("default_pose", self.default_pose, robot.JOINT_LOWER, robot.JOINT_UPPER),
+            ("kp", self.kp, np.zeros(n), np.full(n, robot.KP_MAX)),
+            ("kd", self.kd, np.zeros(n), np.full(n, robot.KD_MAX)),
+        ):
+            arr = np.asarray(values, dtype=np.float64)
+            if arr.shape != (n,):
+                fail(name, f"has shape {arr.shape}, expected ({n},)")
+            if not np.all(np.isfinite(arr)) or np.any(arr < lo) or np.any(arr > hi):
+                fail(name, "has values outside the contract's limits")
+        if not (0.0 < self.action_scale <= 2.0):
+            fail("action_scale", f"is {self.action_scale}, expected (0, 2]")
+
+
+def export_policy(module: object, metadata: PolicyMetadata, path: pathlib.Path) -> None:
+    """Script (or keep) ``module`` and save it with ``metadata`` embedded."""
+    import torch
+
+    metadata.validate(str(path))
+    scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
+    torch.jit.save(scripted, str(path), _extra_files={METADATA_FILE: metadata.to_json()})
+
+
+class LoadedPolicy:
+    """A verified policy: ``act(obs) -> action`` (numpy float32 in, float64 out)."""
+
+    def __init__(self, module: object, metadata: PolicyMetadata, source: str) -> None:
+        import torch
+
+        self._torch = torch
+        self.module = module
+        self.metadata = metadata
+        self.source = source
+        self.default_pose = np.asarray(metadata.default_pose, dtype=np.float64)
+        self.kp = np.asarray(metadata.kp, dtype=np.float64)
+        self.kd = np.asarray(metadata.kd, dtype=np.float64)
+        self.command_low = np.asarray(metadata.command_low, dtype=np.float64)
+        self.command_high = np.asarray(metadata.command_high, dtype=np.float64)
+        probe = self.act(np.zeros(metadata.observation_size, dtype=np.float32))
+        if probe.shape != (robot.NUM_JOINTS,):
+            raise PolicyFormatError(
+                f"{source}: policy returns {probe.shape} actions for the "
+                f"{metadata.observation_size}-dim observation, expected ({robot.NUM_JOINTS},)"
+            )
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        torch = self._torch
+        with torch.no_grad():
+            out = self.module(torch.from_numpy(np.asarray(obs, dtype=np.float32)[None]))
+        return out[0].numpy().astype(np.float64)
+
+    def joint_targets(self, action: np.ndarray) -> np.ndarray:
+        return self.default_pose + self.metadata.action_scale * action
+
+
+def load_policy_file(path: pathlib.Path) -> LoadedPolicy:
+    """Load a TorchScript policy and validate its metadata (no manifest check)."""
+    import torch
+
+    extra = {METADATA_FILE: ""}
+    try:
+        data = pathlib.Path(path).read_bytes()
+        module = torch.jit.load(io.BytesIO(data), map_location="cpu", _extra_files=extra)
+    except (OSError, RuntimeError) as exc:
+        raise PolicyFormatError(f"{path}: not a loadable TorchScript policy ({exc})") from None
+    if not extra[METADATA_FILE]:
+        raise PolicyFormatError(f"{path}: no embedded {METADATA_FILE}; export it with "
+                                "petcat_skills.policy.export_policy")
+    meta = PolicyMetadata.from_json(extra[METADATA_FILE], str(path))
+    module.eval()
+    return LoadedPolicy(module, meta, str(path))
+
+
+def load_policy(name: str, models_dir: pathlib.Path = manifest.MODELS_DIR) -> LoadedPolicy:
+    """Load ``models/<name>`` after verifying its sha256 against models/MANIFEST.json."""
+    return load_policy_file(manifest.verified_path(name, models_dir))
