@@ -123,6 +123,14 @@ def decode_motor_command(msg: object) -> MotorCommand:
         raise LayoutError("motor command: not a std_msgs/Float64MultiArray") from None
     expected = [(topics.MOTOR_ROWS_LABEL, n, n * k), (topics.MOTOR_COLUMNS_LABEL, k, k)]
     got = [(d.label, int(d.size), int(d.stride)) for d in dims]
+    if dims and dims[0].label != topics.MOTOR_ROWS_LABEL:
+        names = dims[0].label.split(",")
+        unknown = [j for j in names if j not in robot.JOINT_NAMES]
+        if unknown or len(names) == n:
+            raise JointNameError(
+                f"motor command rows name joints {unknown or names}; the contract's rows are "
+                f"{list(robot.JOINT_NAMES)} in that order"
+            )
     if got != expected or offset != 0:
         raise LayoutError(
             f"motor command layout {got} (offset {offset}) is not the contract's {expected}; "

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from petcat_msgs_py import robot
+
 JOINT_STATES = "/joint_states"
 IMU = "/imu/data"
 ODOM = "/odom"
@@ -27,8 +29,9 @@ ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 IMU_FRAME = "imu_link"
 
-# Float64MultiArray layout labels of /petcat/motor_command (12 x 5, row-major).
-MOTOR_ROWS_LABEL = "joint"
+# Float64MultiArray layout labels of /petcat/motor_command (12 x 5, row-major). The row
+# label lists the joints in order so a driver can check it commands the motors it thinks.
+MOTOR_ROWS_LABEL = ",".join(robot.JOINT_NAMES)
 MOTOR_COLUMNS_LABEL = "q,dq,kp,kd,tau"
 
 
