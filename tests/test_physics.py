@@ -1,0 +1,117 @@
+"""Physics core: motor law, watchdog timing, resets, sensors, ball."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from petcat_msgs_py import MotorCommand, robot
+from petcat_sim.physics import PhysicsCore
+
+
+@pytest.fixture(scope="module")
+def core() -> PhysicsCore:
+    return PhysicsCore("living_room", seed=0)
+
+
+def _stand() -> MotorCommand:
+    return MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.0)
+
+
+def test_stand_holds_height_and_level(core) -> None:
+    core.reset()
+    for _ in range(100):
+        state = core.step_control(_stand())
+    assert state.stamp == pytest.approx(2.0)
+    assert 0.25 < state.base.position[2] < 0.32
+    assert state.projected_gravity[2] < -0.99
+    # kp 35 is a soft servo: the knees sag about 0.2 rad under the trunk's weight.
+    assert np.abs(state.joints.position - robot.HOME_POSE).max() < 0.25
+
+
+def test_motor_torque_follows_the_pd_law_and_limits(core) -> None:
+    core.reset()
+    cmd = MotorCommand.create(q=robot.HOME_POSE + 0.05, kp=60.0, kd=1.5, tau=0.4)
+    core.apply_command(cmd)
+    core.step(1)
+    s = core.state()
+    # After a step, actuator_force holds what the motors applied during it, computed from the
+    # state at the start of that step.
+    q, dq = s.joints.position, s.joints.velocity
+    core.step(1)
+    expected = cmd.torque(q, dq)
+    np.testing.assert_allclose(core.state().joints.effort, expected, atol=1e-9)
+    core.apply_command(MotorCommand.create(q=robot.JOINT_UPPER, kp=robot.KP_MAX, kd=0.0))
+    core.step(1)
+    assert np.all(np.abs(core.state().joints.effort) <= robot.EFFORT_LIMIT + 1e-9)
+
+
+def test_watchdog_engages_exactly_after_100ms_and_releases(core) -> None:
+    core.reset()
+    core.apply_command(_stand())
+    t_cmd = core.time
+    trips = core.watchdog.trips
+    core.step(24)  # 96 ms
+    assert not core.damping_engaged
+    core.step(1)  # 100 ms
+    core.step(1)
+    assert core.damping_engaged
+    assert core.watchdog.trips == trips + 1
+    assert core.watchdog.engaged_at - t_cmd == pytest.approx(robot.WATCHDOG_TIMEOUT, abs=1e-9)
+    assert np.all(core.command.kp == 0) and np.all(core.command.kd > 0)
+    core.apply_command(_stand())
+    assert not core.damping_engaged
+    assert core.command.kp[0] == robot.TEACHER_KP
+
+
+def test_damping_lets_the_robot_sink(core) -> None:
+    core.reset()
+    core.apply_command(_stand())
+    for _ in range(150):  # 3 s with no command: damping, the legs fold
+        core.step(robot.SUBSTEPS)
+    assert core.damping_engaged
+    assert core.state().base.position[2] < 0.2
+
+
+def test_fallen_reset_is_seeded_and_varied() -> None:
+    a = PhysicsCore("flat", seed=5)
+    b = PhysicsCore("flat", seed=5)
+    sa, sb = a.reset_fallen(), b.reset_fallen()
+    np.testing.assert_array_equal(sa.joints.position, sb.joints.position)
+    gz = [a.reset_fallen().projected_gravity[2] for _ in range(12)]
+    assert max(gz) > 0.0  # some land on their backs or sides
+    assert min(gz) < -0.5
+    settled = a.state()
+    assert np.abs(settled.base.linear_velocity).max() < 0.5
+
+
+def test_body_frame_velocity_and_imu(core) -> None:
+    core.reset(yaw=np.pi / 2)
+    core.push(np.array([0.0, 1.0, 0.0]))  # world +y = body +x when facing +y
+    s = core.state()
+    assert s.base.linear_velocity[0] == pytest.approx(1.0, abs=1e-6)
+    assert abs(s.base.linear_velocity[1]) < 1e-6
+    np.testing.assert_allclose(s.imu.orientation, s.base.orientation, atol=1e-9)
+    core.reset()
+    for _ in range(25):
+        s = core.step_control(_stand())
+    # Standing still, the accelerometer reads +g upwards.
+    assert s.imu.linear_acceleration[2] == pytest.approx(9.81, abs=0.5)
+
+
+def test_ball_rolls_when_bumped_and_stops(core) -> None:
+    core.reset()
+    core.place_ball(np.array([1.0, 0.0, 0.06]), velocity=np.array([1.0, 0.0, 0.0]))
+    core.apply_command(_stand())
+    core.step(50)
+    moved = core.ball_position()[0] - 1.0
+    assert moved > 0.1
+    for _ in range(40):
+        core.apply_command(_stand())
+        core.step(125)  # 20 s in all
+    assert np.linalg.norm(core.ball_velocity()) < 0.05
+
+
+def test_unknown_pose_is_refused(core) -> None:
+    with pytest.raises(ValueError, match="home"):
+        core.reset(pose="sitting")
