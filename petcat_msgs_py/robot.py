@@ -31,10 +31,12 @@ EFFORT_LIMIT = np.array([23.7, 23.7, 35.55] * 4)
 # Go1 motors reach about 30 rad/s at the joint; commanded velocities beyond that are bogus.
 VELOCITY_LIMIT = np.array([30.1, 30.1, 20.0] * 4)
 
-# Gains a command may carry. Unitree's low-level API accepts Kp up to a few hundred; we cap
-# lower because nothing in this project needs more and a typo should not reach a motor.
+# Gains a command may carry. Unitree's low-level API accepts more; we cap lower because
+# nothing here needs more and a typo should not reach a motor. KD_MAX also keeps the sim
+# stable: its explicit Euler integrator (what the walking teacher was trained with) chatters
+# above kd ~ 6 on the Go1's light calves (measured: kd 8 holding a stand -> 13 rad/s jitter).
 KP_MAX = 200.0
-KD_MAX = 20.0
+KD_MAX = 5.0
 # Damping mode used by the watchdog (the real robot's safe mode): no stiffness, some damping.
 DAMPING_KD = 2.0
 
