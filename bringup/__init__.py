@@ -1,0 +1,1 @@
+"""Bringup: run_all.py, per-node scripts, supervision, config."""

@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Start the whole cat: sim, skill executor and brain as supervised processes.
+
+    python bringup/run_all.py                      # realtime, runs until Ctrl-C
+    python bringup/run_all.py --duration 60 --seed 1
+    python bringup/run_all.py --no-brain           # drive it yourself via /petcat/skill, /cmd_vel
+    python bringup/run_all.py --no-sim             # bring your own robot driver
+
+Discovery is local only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on ROS_DOMAIN_ID 42 unless
+you set those variables yourself. Prints a live status line once a second and a summary at
+the end. Ctrl-C or SIGTERM stops every node within 3 s (SIGINT -> SIGTERM -> SIGKILL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import pathlib
+import signal
+import sys
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bringup.monitor import Monitor  # noqa: E402
+from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
+
+DEFAULT_DOMAIN_ID = "42"
+NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--duration", type=float, default=0.0,
+                   help="stop after this many simulated seconds (0 = until Ctrl-C)")
+    p.add_argument("--seed", type=int, default=0, help="seed for the sim and the brain")
+    p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                   help="realtime: paced to the wall clock; lockstep: as fast as the loop runs")
+    p.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
+    p.add_argument("--no-brain", action="store_true", help="do not start the brain")
+    p.add_argument("--no-sim", action="store_true",
+                   help="do not start the sim: a real robot driver provides the robot topics")
+    p.add_argument("--driver", default="",
+                   help="with --no-sim: a command that starts your robot driver (supervised)")
+    p.add_argument("--config", type=pathlib.Path, default=None,
+                   help="ROS 2 parameters YAML for every node (see bringup/config/default.yaml)")
+    p.add_argument("--log-dir", type=pathlib.Path, default=None,
+                   help="write each node's output to LOG_DIR/<node>.log instead of the terminal")
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    args = p.parse_args(argv)
+    if args.duration < 0:
+        p.error("--duration must be >= 0")
+    if args.config is not None and not args.config.is_file():
+        p.error(f"--config {args.config}: no such file")
+    return args
+
+
+def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
+    py = sys.executable
+    params = ["--params-file", str(args.config.resolve())] if args.config else []
+    sim_time = ["-p", "use_sim_time:=true"]
+    specs = []
+    if not args.no_sim:
+        sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}"]
+        if args.viewer:
+            sim += ["-p", "viewer:=true"]
+        specs.append(NodeSpec("sim", [py, "-m", "petcat_sim", "--ros-args", *sim, *params]))
+    elif args.driver:
+        specs.append(NodeSpec("driver", ["/bin/sh", "-c", args.driver]))
+    specs.append(NodeSpec("skills", [py, "-m", "petcat_skills", "--ros-args", *sim_time,
+                                     *params]))
+    if not args.no_brain:
+        specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *sim_time,
+                                        "-p", f"seed:={args.seed}", *params]))
+    missing = [s for s in specs if s.name in NODE_PACKAGES
+               and importlib.util.find_spec(f"{NODE_PACKAGES[s.name]}.__main__") is None]
+    for s in missing:
+        print(f"[run_all] {NODE_PACKAGES[s.name]} has no node yet; not starting {s.name}")
+    return [s for s in specs if s not in missing]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    os.environ.setdefault("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])
+    print(f"[run_all] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} discovery="
+          f"{os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}; watch with: "
+          f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} python bringup/echo.py /petcat/mode")
+
+    stop_requested = {"signal": None}
+
+    def on_signal(signum, _frame) -> None:
+        stop_requested["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    supervisor = Supervisor(node_specs(args), log_dir=str(args.log_dir) if args.log_dir else None)
+    monitor = Monitor(live=not args.quiet)
+    started = time.monotonic()
+    supervisor.start()
+    # Without /clock (no sim) durations count wall time; with a sim, simulated time, with a
+    # wall-clock safety cap so a stalled graph cannot run forever.
+    wall_cap = args.duration * 3 + 60 if args.duration else None
+    exit_code = 0
+    try:
+        while stop_requested["signal"] is None:
+            monitor.spin_once(0.1)
+            supervisor.poll()
+            monitor.tick(supervisor)
+            elapsed = monitor.sim_time if monitor.sim_time is not None else (
+                time.monotonic() - started)
+            if args.duration and elapsed >= args.duration:
+                break
+            if wall_cap and time.monotonic() - started > wall_cap:
+                print(f"[run_all] simulated time reached only {elapsed:.1f} s of "
+                      f"{args.duration} s in {wall_cap:.0f} s of wall time; stopping")
+                exit_code = 1
+                break
+    finally:
+        t0 = time.monotonic()
+        codes = supervisor.stop()
+        monitor.close()
+        print(f"[run_all] stopped {len(codes)} node(s) in {time.monotonic() - t0:.2f} s")
+    print(monitor.summary(time.monotonic() - started, supervisor))
+    return exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
