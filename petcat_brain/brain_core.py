@@ -1,0 +1,256 @@
+"""BrainCore: mood + attractor + policy + masks + goals, as one object (no rclpy).
+
+The node and the gym env both drive a BrainCore, so they run one implementation:
+
+- the node calls ``decide(inputs, now)`` (observe -> policy -> mask -> goal);
+- the env calls ``observe(inputs, now)``, lets PPO choose the action, then
+  ``apply(action, inputs, now)`` — the same masks and goals as the node.
+
+Time is continuous seconds on any clock; ``advance(now)`` moves the mood to every attractor
+check time in turn (exact OU steps), runs the check there, and then on to ``now``.
+"""
+
+from __future__ import annotations
+
+import logging
+import pathlib
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from petcat_brain.attractor import GateResult, ModeAttractor, ModeChange, Outcome, SkillGate
+from petcat_brain.decision import DecisionPeriodSampler, EntityInfo, GoalSelector
+from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
+from petcat_brain.observation import ObservationInputs, build_brain_observation
+from petcat_msgs_py import manifest
+from petcat_msgs_py.types import Mode, SkillId
+
+log = logging.getLogger(__name__)
+
+BRAIN_MODEL = "brain.zip"
+TRAIN_COMMAND = "python scripts/train_brain.py"
+POLICY_KINDS = ("auto", "trained", "random")
+
+
+# --------------------------------------------------------------------------- policies
+
+
+class BrainPolicy(Protocol):
+    """Maps the 15-dim observation to a skill index in Discrete(5)."""
+
+    name: str
+
+    def act(self, obs: np.ndarray) -> int: ...
+
+
+class RandomPolicy:
+    """Uniform over the five skills: the baseline, and the fallback without a trained model."""
+
+    name = "uniform-random"
+
+    def __init__(self, rng: np.random.Generator | int | None = 0) -> None:
+        self._rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+
+    def act(self, obs: np.ndarray) -> int:
+        return int(self._rng.integers(len(SkillId)))
+
+
+class SB3Policy:
+    """A trained Stable-Baselines3 PPO brain, loaded only after its sha256 is verified."""
+
+    def __init__(self, path: pathlib.Path, seed: int = 0, deterministic: bool = False) -> None:
+        import torch
+        from stable_baselines3 import PPO
+
+        torch.manual_seed(seed)
+        self.model = PPO.load(str(path), device="cpu")
+        self.deterministic = deterministic
+        self.name = f"PPO {path.name}"
+
+    def act(self, obs: np.ndarray) -> int:
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return int(action)
+
+
+def load_policy(kind: str = "auto", seed: int = 0,
+                models_dir: pathlib.Path = manifest.MODELS_DIR) -> tuple[BrainPolicy, str | None]:
+    """The brain policy and a warning (None when the trained model was loaded).
+
+    ``auto``: the trained model when ``models/brain.zip`` verifies, else uniform-random with
+    a warning that says why; ``trained``: the model or ModelIntegrityError; ``random``.
+    """
+    if kind not in POLICY_KINDS:
+        raise ValueError(f"policy {kind!r} is not one of {POLICY_KINDS}")
+    if kind == "random":
+        return RandomPolicy(seed), None
+    try:
+        path = manifest.verified_path(BRAIN_MODEL, models_dir)
+    except manifest.ModelIntegrityError as exc:
+        if kind == "trained":
+            raise
+        return RandomPolicy(seed), (
+            f"no verified trained brain ({exc}); deciding with a UNIFORM-RANDOM policy "
+            f"through the same masks. Train one with `{TRAIN_COMMAND}`."
+        )
+    return SB3Policy(path, seed=seed), None
+
+
+# --------------------------------------------------------------------------- core
+
+
+@dataclass(frozen=True)
+class BrainConfig:
+    seed: int = 0
+    attractor_enabled: bool = True
+    """False: no modes, no masks (the 'attractors off' ablation)"""
+    mood_enabled: bool = True
+    """False: mood held at zero (the 'no mood' ablation)"""
+    decision_period: float | None = None
+    """None: T ~ U(1.5, 4.0) s; a number: fixed T (the 'fixed period' ablation)"""
+    initial_mode: Mode | None = None
+    """None: sampled from the mood softmax at start"""
+    forced_mode: Mode | None = None
+    mood: MoodParams = field(default_factory=MoodParams)
+
+
+@dataclass(frozen=True)
+class Decision:
+    time: float
+    mode: Mode | None
+    proposed: SkillId
+    """what the policy chose"""
+    skill: SkillId
+    """what is dispatched after the mask (HOLD when suppressed or blocked)"""
+    outcome: Outcome
+    goal: np.ndarray
+    """odom xyz for walk, fitting the mode"""
+    observation: np.ndarray
+
+
+class BrainCore:
+    def __init__(self, config: BrainConfig | None = None, policy: BrainPolicy | None = None,
+                 entities: tuple[EntityInfo, ...] | None = None) -> None:
+        self.config = config or BrainConfig()
+        self._policy_given = policy
+        self._entities = entities
+        self.reset(self.config.seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Fresh random streams (one per component, so ablations keep the others' draws)."""
+        seed = self.config.seed if seed is None else seed
+        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
+        cfg = self.config
+        self.mood = MoodProcess(cfg.mood, rng=streams[0], enabled=cfg.mood_enabled)
+        self.attractor = ModeAttractor(rng=streams[1]) if cfg.attractor_enabled else None
+        self.gate = SkillGate(rng=streams[2])
+        self.goals = GoalSelector(streams[3], self._entities)
+        self.periods = DecisionPeriodSampler(streams[4], fixed=cfg.decision_period)
+        self.policy: BrainPolicy = self._policy_given or RandomPolicy(streams[5])
+        self.dispatches: Counter = Counter()
+        """(mode name or "none", skill name) -> decisions that dispatched that skill"""
+        self._time: float | None = None
+        self._forced = cfg.forced_mode
+
+    # ------------------------------------------------------------------ time
+    @property
+    def started(self) -> bool:
+        return self._time is not None
+
+    @property
+    def time(self) -> float | None:
+        return self._time
+
+    @property
+    def mode(self) -> Mode | None:
+        return None if self.attractor is None else self.attractor.mode
+
+    @property
+    def forced_mode(self) -> Mode | None:
+        return self._forced
+
+    def start(self, now: float) -> list[ModeChange]:
+        self._time = float(now)
+        if self.attractor is None:
+            return []
+        changes = [self.attractor.start(now, self.mood.mode_drive(), self.config.initial_mode)]
+        if self._forced is not None:
+            forced = self.attractor.force(self._forced, now)
+            changes += [forced] if forced else []
+        return changes
+
+    def advance(self, now: float) -> list[ModeChange]:
+        """Move mood and attractor to ``now``; returns the mode changes on the way."""
+        now = float(now)
+        if self._time is None:
+            return self.start(now)
+        if now < self._time:
+            # The clock went backwards (a sim restart): keep state, re-anchor the schedule.
+            log.warning("brain clock went back %.3f s; re-anchoring", self._time - now)
+            if self.attractor is not None:
+                self.attractor.shift_time(now - self._time)
+            self._time = now
+            return []
+        changes: list[ModeChange] = []
+        if self.attractor is not None:
+            while self.attractor.next_check_time() <= now:
+                t = self.attractor.next_check_time()
+                self.mood.step(t - self._time)
+                self._time = t
+                change = self.attractor.check(self.mood.mode_drive())
+                if change is not None:
+                    changes.append(change)
+                    self.goals.new_visit()
+        self.mood.step(now - self._time)
+        self._time = now
+        return changes
+
+    def set_forced_mode(self, mode: Mode | None, now: float) -> list[ModeChange]:
+        """Pin the mode (None frees it). Applies at once."""
+        changes = self.advance(now)
+        self._forced = mode
+        if self.attractor is None:
+            return changes
+        change = self.attractor.force(mode, now)
+        if change is not None:
+            changes.append(change)
+            self.goals.new_visit()
+        return changes
+
+    def set_decision_period(self, fixed: float | None) -> None:
+        self.periods.fixed = fixed
+
+    def set_entities(self, entities: tuple[EntityInfo, ...]) -> None:
+        self._entities = entities
+        self.goals.set_entities(entities)
+
+    def next_period(self) -> float:
+        return self.periods.sample()
+
+    def reward_weights(self) -> RewardWeights:
+        return self.mood.reward_weights()
+
+    # ------------------------------------------------------------------ decisions
+    def observe(self, inputs: ObservationInputs, now: float) -> np.ndarray:
+        self.advance(now)
+        return build_brain_observation(self.mood.values, inputs)
+
+    def apply(self, action: int, inputs: ObservationInputs, now: float,
+              observation: np.ndarray | None = None) -> Decision:
+        """Mask ``action`` for the current mode and pick the goal."""
+        if observation is None:
+            observation = self.observe(inputs, now)
+        else:
+            self.advance(now)
+        gated: GateResult = self.gate.apply(self.mode, SkillId.parse(action))
+        goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target)
+        mode_name = self.mode.value if self.mode is not None else "none"
+        self.dispatches[(mode_name, gated.skill.skill_name)] += 1
+        return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
+                        skill=gated.skill, outcome=gated.outcome, goal=goal,
+                        observation=observation)
+
+    def decide(self, inputs: ObservationInputs, now: float) -> Decision:
+        obs = self.observe(inputs, now)
+        return self.apply(self.policy.act(obs), inputs, now, observation=obs)
