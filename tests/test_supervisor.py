@@ -20,7 +20,8 @@ STUBBORN = [sys.executable, "-c",
 # Spawns a grandchild and sleeps: stopping the node must stop the grandchild too.
 PARENT = [sys.executable, "-c",
           "import subprocess, sys, time\n"
-          "p = subprocess.Popen([sys.executable, '-c', 'import time\\nwhile True: time.sleep(1)'])\n"
+          "p = subprocess.Popen([sys.executable, '-c',\n"
+          "                      'import time\\nwhile True: time.sleep(1)'])\n"
           "print(p.pid, flush=True)\n"
           "while True: time.sleep(0.05)"]
 
