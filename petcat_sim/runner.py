@@ -1,0 +1,373 @@
+"""The sim loop (no rclpy): clock modes, publish schedule, command intake, diagnostics.
+
+``SimRunner`` drives a ``PhysicsCore`` and hands what is due to a ``SimSink`` (the ROS node,
+or anything with the same three methods), so the pacing and scheduling logic is testable
+and reusable without a ROS graph.
+
+Clock modes (``SimConfig.clock_mode``):
+
+* ``realtime`` -- ``run_realtime`` steps physics in its own loop (meant for a background
+  thread), one physics step per ``PHYSICS_DT / real_time_factor`` of wall time, and
+  publishes the state (with /clock) whenever a state period of sim time has passed. The
+  loop sleeps to absolute deadlines, so late wake-ups are made up by the next steps; a
+  lag of more than ``MAX_LAG`` is given up (counted as an overrun) instead of racing.
+  Commands (``on_command``) only replace what the motors execute.
+* ``lockstep`` -- each valid command advances exactly one control period (``SUBSTEPS``
+  physics steps) and then publishes the state once. ``idle_tick`` republishes the current
+  state every ``LOCKSTEP_IDLE_REPUBLISH`` seconds of wall time while no command arrives,
+  so a controller that starts late still gets a state to answer.
+
+The command watchdog lives in ``PhysicsCore`` and counts sim time. In lockstep sim time
+only moves when a command arrives, and every command re-arms the watchdog, so it never
+trips there; the watchdog is a realtime-mode (and real robot) safety net.
+
+All methods are thread-safe: one lock guards the physics core and the counters.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from typing import Protocol
+
+import numpy as np
+
+from petcat_msgs_py import robot, topics
+from petcat_msgs_py.diagnostics import Level, RejectionCounter
+from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.types import MotorCommand, RobotState
+from petcat_sim.physics import PhysicsCore
+
+CLOCK_MODES = ("realtime", "lockstep")
+SCENES = ("living_room", "flat")
+INITIAL_POSES = ("home", "belly", "fallen")
+
+#: Wall-time lag after which realtime pacing gives up catching up (and counts an overrun).
+MAX_LAG = 0.1
+#: Lockstep: republish the current state this often (wall s) while no command arrives.
+LOCKSTEP_IDLE_REPUBLISH = 0.2
+#: Realtime factor below this fraction of the target is reported as WARN.
+RTF_WARN_FRACTION = 0.9
+#: Viewer refresh period (wall s) when a viewer is attached.
+VIEWER_PERIOD = 1.0 / 60.0
+
+
+class ConfigError(ValueError):
+    """A sim parameter with a bad value; the message names it and the valid values."""
+
+
+def _param(default: object, doc: str, *, low: float | None = None, high: float | None = None,
+           choices: tuple[str, ...] | None = None) -> object:
+    return field(default=default, metadata={"doc": doc, "low": low, "high": high,
+                                            "choices": choices})
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Sim node parameters: one place for their names, defaults, docs and valid ranges."""
+
+    clock_mode: str = _param(
+        "realtime", "realtime: paced to the wall clock like hardware; lockstep: each motor "
+        "command advances one 20 ms control period (deterministic)", choices=CLOCK_MODES)
+    state_rate_hz: float = _param(
+        250.0, "rate (sim time) of /joint_states, /imu/data, /odom and /clock in realtime "
+        "mode; 250 = every physics step (lockstep publishes once per command)",
+        low=1.0, high=1.0 / robot.PHYSICS_DT)
+    play_target_rate_hz: float = _param(
+        20.0, "rate (sim time) of /petcat/play_target, the ball position in odom",
+        low=1.0, high=1.0 / robot.PHYSICS_DT)
+    diagnostics_rate_hz: float = _param(
+        1.0, "rate (wall time) of /diagnostics", low=0.1, high=10.0)
+    real_time_factor: float = _param(
+        1.0, "realtime mode: sim seconds per wall second the loop is paced to",
+        low=0.05, high=20.0)
+    seed: int = _param(0, "random seed (fallen initial pose)", low=0, high=2**31 - 1)
+    scene: str = _param("living_room", "living_room (tagged entities + ball) or flat (floor)",
+                        choices=SCENES)
+    initial_pose: str = _param("home", "home (standing), belly (lying) or fallen (random, "
+                               "seeded)", choices=INITIAL_POSES)
+    duration: float = _param(0.0, "stop after this many wall seconds; 0 runs until "
+                             "interrupted", low=0.0, high=1e7)
+    viewer: bool = _param(False, "open MuJoCo's passive viewer (needs a display)")
+
+    @classmethod
+    def specs(cls) -> list[tuple[str, object, str, float | None, float | None,
+                                 tuple[str, ...] | None]]:
+        """(name, default, doc, low, high, choices) of every parameter, in order."""
+        return [(f.name, f.default, f.metadata["doc"], f.metadata["low"], f.metadata["high"],
+                 f.metadata["choices"]) for f in fields(cls)]
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, object]) -> SimConfig:
+        """Validate ``values`` (missing names take defaults); raise ConfigError naming the
+        parameter, the bad value and what is valid."""
+        unknown = sorted(set(values) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ConfigError(f"unknown sim parameters {unknown}; valid: "
+                              f"{[f.name for f in fields(cls)]}")
+        out: dict[str, object] = {}
+        for name, default, _doc, low, high, choices in cls.specs():
+            value = values.get(name, default)
+            kind = type(default)
+            if kind is bool:
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{name} = {value!r} must be true or false")
+            elif kind is int:
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                    raise ConfigError(f"{name} = {value!r} must be an integer")
+                value = int(value)
+            elif kind is float:
+                if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                    raise ConfigError(f"{name} = {value!r} must be a number")
+                value = float(value)
+                if not math.isfinite(value):
+                    raise ConfigError(f"{name} = {value!r} must be finite")
+            elif kind is str:
+                value = str(value)
+            if choices is not None and value not in choices:
+                raise ConfigError(f"{name} = {value!r} is not one of {list(choices)}")
+            if low is not None and value < low or high is not None and value > high:
+                raise ConfigError(f"{name} = {value!r} is outside [{low:g}, {high:g}]")
+            out[name] = value
+        return cls(**out)
+
+
+class SimSink(Protocol):
+    """Where the runner sends what is due (the sim node publishes it)."""
+
+    def publish_state(self, state: RobotState) -> None:
+        """/joint_states, /imu/data, /odom and /clock at ``state.stamp``."""
+
+    def publish_play_target(self, position: np.ndarray, stamp: float) -> None:
+        """/petcat/play_target: the ball centre in odom."""
+
+    def publish_entities(self, stamp: float) -> None:
+        """/petcat/entities (latched): after start and after every reset."""
+
+
+class _Schedule:
+    """Fires once per ``period`` of sim time (tolerant to float round-off)."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.next = -math.inf
+
+    def restart(self, t: float) -> None:
+        self.next = t  # fire on the first check
+
+    def due(self, t: float) -> bool:
+        if t + 1e-9 < self.next:
+            return False
+        self.next += self.period
+        if self.next <= t + 1e-9:  # fell behind (e.g. a reset moved time): realign
+            self.next = t + self.period
+        return True
+
+
+@dataclass
+class _RateWindow:
+    wall: float
+    sim: float
+
+
+class SimRunner:
+    """Physics core + publish schedule + command intake + diagnostics for one sim."""
+
+    def __init__(
+        self,
+        config: SimConfig,
+        sink: SimSink,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        self.config = config
+        self.sink = sink
+        self._clock = clock
+        self._sleep = sleep
+        self.lock = threading.Lock()
+        self.core = PhysicsCore(scene=config.scene, seed=config.seed)
+        self.rng = np.random.default_rng(config.seed)
+        self.rejections = RejectionCounter()
+        self.commands_accepted = 0
+        self.last_command_at: float | None = None  # sim time of the last valid command
+        self.overruns = 0
+        self.states_published = 0
+        self.resets = 0
+        self._state_schedule = _Schedule(1.0 / config.state_rate_hz)
+        self._play_schedule = _Schedule(1.0 / config.play_target_rate_hz)
+        self._last_publish_wall = -math.inf
+        self._window: _RateWindow | None = None
+        self._rtf_recent = 0.0
+        self._viewer = None
+        self._last_viewer_sync = -math.inf
+
+    @property
+    def lockstep(self) -> bool:
+        return self.config.clock_mode == "lockstep"
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self) -> RobotState:
+        """Reset the robot to ``initial_pose`` and publish entities and the new state."""
+        with self.lock:
+            pose = self.config.initial_pose
+            if pose == "fallen":
+                self.core.reset_fallen(self.rng)
+            else:
+                self.core.reset(pose)
+            self.resets += 1
+            t = self.core.time
+            self._state_schedule.restart(t)
+            self._play_schedule.restart(t)
+            self._window = _RateWindow(self._clock(), t)
+            state, ball = self._due_outputs(force_state=True)
+        self.sink.publish_entities(t)
+        self._publish(state, ball)
+        return state
+
+    def attach_viewer(self, viewer: object) -> None:
+        """A ``mujoco.viewer`` handle (``sync()``, ``is_running()``) refreshed from the loop."""
+        self._viewer = viewer
+
+    @property
+    def viewer_closed(self) -> bool:
+        return self._viewer is not None and not self._viewer.is_running()
+
+    # ------------------------------------------------------------------ schedule
+    def _due_outputs(self, force_state: bool = False) -> tuple[RobotState | None,
+                                                               np.ndarray | None]:
+        """Under the lock: the state and ball position due now (None when not due)."""
+        t = self.core.time
+        state = None
+        if force_state or self._state_schedule.due(t):
+            state = self.core.state()
+        ball = None
+        if self.core.has_ball and self._play_schedule.due(t):
+            ball = self.core.ball_position()
+        return state, ball
+
+    def _publish(self, state: RobotState | None, ball: np.ndarray | None) -> None:
+        if state is not None:
+            self.sink.publish_state(state)
+            self.states_published += 1
+            self._last_publish_wall = self._clock()
+        if ball is not None:
+            self.sink.publish_play_target(ball, self.core.time if state is None
+                                          else state.stamp)
+
+    def _sync_viewer(self) -> None:
+        """Under the lock: copy the physics into the viewer at most every VIEWER_PERIOD."""
+        now = self._clock()
+        if self._viewer is not None and now - self._last_viewer_sync >= VIEWER_PERIOD:
+            self._last_viewer_sync = now
+            if self._viewer.is_running():
+                self._viewer.sync()
+
+    # ------------------------------------------------------------------ realtime
+    def step_realtime(self) -> None:
+        """One physics step and whatever publishing it makes due."""
+        with self.lock:
+            self.core.step(1)
+            state, ball = self._due_outputs()
+            self._sync_viewer()
+        self._publish(state, ball)
+
+    def run_realtime(self, stop: threading.Event) -> None:
+        """Step physics paced to the wall clock until ``stop`` is set (thread body)."""
+        period = robot.PHYSICS_DT / self.config.real_time_factor
+        deadline = self._clock()
+        while not stop.is_set():
+            self.step_realtime()
+            deadline += period
+            delay = deadline - self._clock()
+            if delay > 0.0:
+                self._sleep(delay)
+            elif delay < -MAX_LAG:
+                with self.lock:
+                    self.overruns += 1
+                deadline = self._clock()
+
+    # ------------------------------------------------------------------ commands
+    def on_command(self, cmd: MotorCommand) -> RobotState | None:
+        """A validated command: realtime -> the motors run it from the next physics step;
+        lockstep -> run it for one control period and publish the resulting state."""
+        with self.lock:
+            self.core.apply_command(cmd)
+            self.commands_accepted += 1
+            self.last_command_at = self.core.time
+            if not self.lockstep:
+                return None
+            self.core.step(robot.SUBSTEPS)
+            state, ball = self._due_outputs(force_state=True)
+            self._sync_viewer()
+        self._publish(state, ball)
+        return state
+
+    def on_rejected(self, topic: str, err: ContractError) -> str | None:
+        """Count a rejected message; the warning to log now, or None while throttled."""
+        with self.lock:
+            if self.rejections.record_error(topic, err, self._clock()):
+                return self.rejections.log_line(topic, err.reason)
+        return None
+
+    def idle_tick(self) -> bool:
+        """Lockstep: republish the current state if none went out for a while. Returns
+        whether it did."""
+        if not self.lockstep or self._clock() - self._last_publish_wall < LOCKSTEP_IDLE_REPUBLISH:
+            return False
+        with self.lock:
+            state = self.core.state()
+        self._publish(state, None)
+        return True
+
+    # ------------------------------------------------------------------ diagnostics
+    def status(self) -> tuple[Level, str, dict[str, object], RejectionCounter]:
+        """(level, message, values, rejection snapshot) for /diagnostics. Also advances the
+        real-time-factor window, so call it once per diagnostics period."""
+        now = self._clock()
+        with self.lock:
+            t = self.core.time
+            wd = self.core.watchdog
+            damping = self.core.damping_engaged
+            if self._window is not None and now > self._window.wall:
+                self._rtf_recent = (t - self._window.sim) / (now - self._window.wall)
+            self._window = _RateWindow(now, t)
+            values: dict[str, object] = {
+                "clock_mode": self.config.clock_mode,
+                "sim_time": t,
+                "real_time_factor": self._rtf_recent,
+                "real_time_factor_target": self.config.real_time_factor,
+                "state_rate_hz": self.config.state_rate_hz,
+                "commands_accepted": self.commands_accepted,
+                "last_command_at": -1.0 if self.last_command_at is None else self.last_command_at,
+                "watchdog_engaged": damping,
+                "watchdog_trips": wd.trips,
+                "watchdog_engaged_at": -1.0 if wd.engaged_at is None else wd.engaged_at,
+                "watchdog_released_at": -1.0 if wd.released_at is None else wd.released_at,
+                "states_published": self.states_published,
+                "overruns": self.overruns,
+                "resets": self.resets,
+                "scene": self.config.scene,
+            }
+            rejections = self.rejections.snapshot()
+        level, problems = Level.OK, []
+        if damping:
+            level = Level.WARN
+            problems.append(
+                f"watchdog: damping since t={wd.engaged_at:.3f} s, no valid "
+                f"{topics.MOTOR_COMMAND} for {robot.WATCHDOG_TIMEOUT * 1e3:.0f} ms of sim time"
+            )
+        target = self.config.real_time_factor
+        if not self.lockstep and self._rtf_recent < RTF_WARN_FRACTION * target:
+            level = Level.WARN
+            problems.append(f"real-time factor {self._rtf_recent:.3f} below target {target:g} "
+                            "(CPU overloaded?)")
+        if problems:
+            message = "; ".join(problems)
+        else:
+            message = f"{self.config.clock_mode}, {self.commands_accepted} commands accepted"
+        if rejections.total:
+            message += f"; {rejections.total} messages rejected"
+        return level, message, values, rejections

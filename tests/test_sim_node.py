@@ -1,0 +1,447 @@
+"""Node-level tests of the sim: ``python -m petcat_sim`` in a subprocess, probed over DDS.
+
+One sim process per test class (realtime, lockstep), always stopped (SIGINT, then SIGTERM,
+then SIGKILL); each test has its own rclpy Context and an EventsExecutor spun in bounded
+loops. Rates are checked on wall-clock receipt and on sim-time stamps.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import pathlib
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from petcat_msgs_py import qos, robot, topics  # noqa: E402
+from petcat_msgs_py.codec import (  # noqa: E402
+    decode_point,
+    decode_robot_state,
+    encode_motor_command,
+    stamp_from_msg,
+)
+from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
+from petcat_msgs_py.entities import decode_entities  # noqa: E402
+from petcat_msgs_py.types import MotorCommand  # noqa: E402
+from petcat_sim import scene  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+SIM_STATUS = "petcat_sim: sim"
+STATE_TOPICS = {
+    topics.JOINT_STATES: JointState,
+    topics.IMU: Imu,
+    topics.ODOM: Odometry,
+    topics.CLOCK: Clock,
+}
+ROBOT_SIDE_TYPES = {
+    topics.JOINT_STATES: "sensor_msgs/msg/JointState",
+    topics.IMU: "sensor_msgs/msg/Imu",
+    topics.ODOM: "nav_msgs/msg/Odometry",
+    topics.CLOCK: "rosgraph_msgs/msg/Clock",
+    topics.PLAY_TARGET: "geometry_msgs/msg/PointStamped",
+    topics.ENTITIES: "visualization_msgs/msg/MarkerArray",
+    topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
+
+
+# --------------------------------------------------------------------------- sim process
+
+
+class SimProcess:
+    """``python -m petcat_sim --ros-args -p ...`` with its output kept for failure reports."""
+
+    def __init__(self, **params: object) -> None:
+        args = [sys.executable, "-m", "petcat_sim", "--ros-args"]
+        for k, v in params.items():
+            args += ["-p", f"{k}:={v}"]
+        self.log = tempfile.TemporaryFile(mode="w+")
+        self.proc = subprocess.Popen(args, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
+
+    def output(self) -> str:
+        self.log.seek(0)
+        return self.log.read()
+
+    @property
+    def running(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> int:
+        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            if self.proc.poll() is not None:
+                break
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout=wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self.log.close()
+        return self.proc.returncode
+
+
+def _sim_fixture(**params: object):
+    sim = SimProcess(**params)
+    try:
+        yield sim
+    finally:
+        rc = sim.stop()
+        assert rc == 0, f"sim exited with {rc}"
+
+
+@pytest.fixture(scope="class")
+def realtime_sim():
+    yield from _sim_fixture(clock_mode="realtime")
+
+
+@pytest.fixture(scope="class")
+def lockstep_sim():
+    yield from _sim_fixture(clock_mode="lockstep")
+
+
+# --------------------------------------------------------------------------- probe node
+
+
+class Probe:
+    """A test node recording (wall time, message) per topic, spun in bounded loops."""
+
+    def __init__(self, context: rclpy.context.Context, sim: SimProcess) -> None:
+        self.node = rclpy.create_node("sim_probe", context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.sim = sim
+        self.received: dict[str, list[tuple[float, object]]] = collections.defaultdict(list)
+        self.command_pub = self.node.create_publisher(
+            Float64MultiArray, topics.MOTOR_COMMAND, qos.COMMAND)
+
+    def subscribe(self, topic: str, msg_type: type, profile=None) -> None:
+        profile = profile if profile is not None else qos.for_topic(topic)
+
+        def store(msg, topic=topic):
+            self.received[topic].append((time.monotonic(), msg))
+
+        self.node.create_subscription(msg_type, topic, store, profile)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str,
+                   every: Callable[[], None] | None = None) -> None:
+        end = time.monotonic() + timeout
+        while not done():
+            assert self.sim.running, f"sim died while waiting for {what}:\n{self.sim.output()}"
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}\n"
+                                     f"sim output:\n{self.sim.output()[-3000:]}")
+            self.executor.spin_once(timeout_sec=0.01)
+            if every is not None:
+                every()
+
+    def spin_for(self, seconds: float, every: Callable[[], None] | None = None) -> None:
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "time", every)
+
+    def diagnostics(self, since: int = 0) -> list[StatusReport]:
+        return [parse_diagnostic_array(m)[SIM_STATUS]
+                for _, m in self.received[topics.DIAGNOSTICS][since:]]
+
+    def next_diagnostics(self, timeout: float = 4.0, every=None) -> StatusReport:
+        n = len(self.received[topics.DIAGNOSTICS])
+        self.spin_until(lambda: len(self.received[topics.DIAGNOSTICS]) > n, timeout,
+                        "/diagnostics", every)
+        return self.diagnostics(n)[-1]
+
+    def send(self, cmd: MotorCommand = HOLD) -> None:
+        self.command_pub.publish(encode_motor_command(cmd))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe_factory(ros_context):
+    probes = []
+
+    def make(sim: SimProcess) -> Probe:
+        probes.append(Probe(ros_context, sim))
+        return probes[-1]
+
+    yield make
+    for p in probes:
+        p.close()
+
+
+def _stamp_ns(msg: object) -> int:
+    stamp = msg.clock if isinstance(msg, Clock) else msg.header.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _wait_for_sim(probe: Probe) -> None:
+    probe.subscribe(topics.CLOCK, Clock)
+    probe.spin_until(lambda: probe.received[topics.CLOCK], 30.0, "the sim's first /clock")
+
+
+# --------------------------------------------------------------------------- realtime
+
+
+class TestRealtime:
+    def test_topics_types_frames_and_rates(self, realtime_sim, probe_factory):
+        probe = probe_factory(realtime_sim)
+        for topic, msg_type in STATE_TOPICS.items():
+            probe.subscribe(topic, msg_type)
+        probe.subscribe(topics.PLAY_TARGET, PointStamped)
+        probe.subscribe(topics.DIAGNOSTICS, DiagnosticArray)
+        probe.spin_until(lambda: all(probe.received[t] for t in STATE_TOPICS), 30.0,
+                         "all state topics")
+
+        advertised = dict(probe.node.get_topic_names_and_types())
+        for topic, type_name in ROBOT_SIDE_TYPES.items():
+            assert advertised.get(topic) == [type_name], (topic, advertised.get(topic))
+        assert advertised.get(topics.MOTOR_COMMAND) == ["std_msgs/msg/Float64MultiArray"]
+
+        # Measure over a window that starts now (discovery transients excluded).
+        probe.received.clear()
+        window_start = time.monotonic()
+        probe.spin_for(4.5)
+        window = time.monotonic() - window_start
+
+        for topic, expected in ((topics.JOINT_STATES, 250.0), (topics.IMU, 250.0),
+                                (topics.ODOM, 250.0), (topics.CLOCK, 250.0),
+                                (topics.PLAY_TARGET, 20.0)):
+            msgs = [m for _, m in probe.received[topic]]
+            wall_rate = len(msgs) / window
+            stamps = np.array([_stamp_ns(m) for m in msgs]) * 1e-9
+            sim_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+            assert wall_rate == pytest.approx(expected, rel=0.1), (topic, wall_rate)
+            assert sim_rate == pytest.approx(expected, rel=0.1), (topic, sim_rate)
+            assert np.all(np.diff(stamps) > 0), f"{topic} stamps must increase"
+
+        diag_times = [t for t, _ in probe.received[topics.DIAGNOSTICS]]
+        assert len(diag_times) >= 3
+        assert np.mean(np.diff(diag_times)) == pytest.approx(1.0, rel=0.1)
+        report = probe.diagnostics()[-1]
+        assert report.values["clock_mode"] == "realtime"
+        assert float(report.values["real_time_factor"]) == pytest.approx(1.0, abs=0.05)
+
+        joint = probe.received[topics.JOINT_STATES][-1][1]
+        imu = probe.received[topics.IMU][-1][1]
+        odom = probe.received[topics.ODOM][-1][1]
+        assert list(joint.name) == list(robot.JOINT_NAMES)
+        assert joint.header.frame_id == topics.BASE_FRAME
+        assert imu.header.frame_id == topics.IMU_FRAME
+        assert (odom.header.frame_id, odom.child_frame_id) == (topics.ODOM_FRAME,
+                                                               topics.BASE_FRAME)
+        state = decode_robot_state(joint, imu, odom)  # the codec accepts what the sim sends
+        assert state.stamp > 0.0
+        assert len(joint.effort) == robot.NUM_JOINTS
+        q = state.joints.position
+        assert np.all((q > robot.JOINT_LOWER - 0.05) & (q < robot.JOINT_UPPER + 0.05)), q
+        assert np.abs(q).max() > 0.5, "joint positions must be the robot's, not zeros"
+        assert 0.0 < state.base.position[2] < 0.5
+        _, ball = decode_point(probe.received[topics.PLAY_TARGET][-1][1], "play target")
+        assert ball[2] == pytest.approx(scene.BALL_RADIUS, abs=0.01)  # resting on the floor
+        clock_stamps = {_stamp_ns(m) for _, m in probe.received[topics.CLOCK]}
+        joint_stamps = {_stamp_ns(m) for _, m in probe.received[topics.JOINT_STATES]}
+        assert len(clock_stamps & joint_stamps) >= 0.9 * len(joint_stamps)
+
+    def test_watchdog_engages_after_100ms_and_releases(self, realtime_sim, probe_factory):
+        probe = probe_factory(realtime_sim)
+        probe.subscribe(topics.JOINT_STATES, JointState)
+        probe.subscribe(topics.DIAGNOSTICS, DiagnosticArray)
+        _wait_for_sim(probe)
+
+        sender = _Every(0.02, probe.send)
+        probe.spin_for(1.5, every=sender)  # hold the stand for a while
+        held = probe.next_diagnostics(every=sender)
+        assert held.values["watchdog_engaged"] == "false", held
+        assert held.level == Level.OK or "watchdog" not in held.message
+        trips_before = int(held.values["watchdog_trips"])
+
+        # Stop commanding: the next report must show damping, 100 ms of sim time later.
+        probe.spin_for(0.3)
+        report = probe.next_diagnostics()
+        assert report.values["watchdog_engaged"] == "true", report
+        assert report.level == Level.WARN and "watchdog" in report.message
+        assert int(report.values["watchdog_trips"]) == trips_before + 1
+        last_cmd = float(report.values["last_command_at"])
+        engaged = float(report.values["watchdog_engaged_at"])
+        assert engaged - last_cmd == pytest.approx(robot.WATCHDOG_TIMEOUT, abs=1e-6)
+
+        # Efforts follow the hold law before and the damping law (kp 0, kd 2) after.
+        samples = [(stamp_from_msg(m.header.stamp), np.array(m.position),
+                    np.array(m.velocity), np.array(m.effort))
+                   for _, m in probe.received[topics.JOINT_STATES]]
+        before = [s for s in samples if last_cmd - 0.2 < s[0] <= engaged - 0.008]
+        after = [s for s in samples if engaged + 0.008 <= s[0] <= engaged + 0.2]
+        assert len(before) > 20 and len(after) > 20
+
+        def residuals(group):
+            hold = np.mean([np.abs(e - HOLD.torque(q, dq)).max() for _, q, dq, e in group])
+            damp = np.mean([np.abs(e + robot.DAMPING_KD * dq).max() for _, q, dq, e in group])
+            return hold, damp
+
+        hold_res, damp_res = residuals(before)
+        assert hold_res < 0.5 < damp_res, (hold_res, damp_res)
+        hold_res, damp_res = residuals(after)
+        assert damp_res < 0.5 < hold_res, (hold_res, damp_res)
+
+        # The next valid command releases it.
+        probe.received[topics.JOINT_STATES].clear()
+        sender = _Every(0.02, probe.send)
+        probe.spin_for(0.3, every=sender)
+        released = probe.next_diagnostics(every=sender)
+        assert released.values["watchdog_engaged"] == "false", released
+        assert float(released.values["watchdog_released_at"]) > engaged
+        recent = [(np.array(m.position), np.array(m.velocity), np.array(m.effort))
+                  for _, m in probe.received[topics.JOINT_STATES][-20:]]
+        assert np.mean([np.abs(e - HOLD.torque(q, dq)).max() for q, dq, e in recent]) < 0.5
+
+    def test_bad_commands_are_rejected_counted_and_survived(self, realtime_sim, probe_factory):
+        probe = probe_factory(realtime_sim)
+        probe.subscribe(topics.JOINT_STATES, JointState)
+        probe.subscribe(topics.DIAGNOSTICS, DiagnosticArray)
+        _wait_for_sim(probe)
+        baseline = probe.next_diagnostics()
+
+        def good() -> Float64MultiArray:
+            return encode_motor_command(HOLD)
+
+        wrong_size = good()
+        wrong_size.data = list(wrong_size.data)[:-1]
+        nan = good()
+        data = list(nan.data)
+        data[7] = math.nan
+        nan.data = data
+        unknown_joint = good()
+        unknown_joint.layout.dim[0].label = topics.MOTOR_ROWS_LABEL.replace(
+            "RL_calf_joint", "RL_tail_joint")
+        out_of_range = encode_motor_command(
+            MotorCommand(q=HOLD.q, dq=HOLD.dq, kp=np.full(12, 500.0), kd=HOLD.kd, tau=HOLD.tau))
+        bad_layout = good()
+        bad_layout.layout.data_offset = 3
+        cases = {"wrong_size": wrong_size, "non_finite": nan, "joint_names": unknown_joint,
+                 "out_of_range": out_of_range, "bad_layout": bad_layout}
+        accepted_before = int(baseline.values["commands_accepted"])
+        for msg in cases.values():
+            probe.command_pub.publish(msg)
+            probe.spin_for(0.15)  # depth-1 command QoS: let the sim take each one
+
+        report = probe.next_diagnostics()
+        if report.rejected_total < baseline.rejected_total + len(cases):
+            report = probe.next_diagnostics()  # the counts may have just missed this one
+        for reason in cases:
+            got = report.rejected(topics.MOTOR_COMMAND, reason)
+            assert got == baseline.rejected(topics.MOTOR_COMMAND, reason) + 1, (reason, report)
+        assert report.rejected_total == baseline.rejected_total + len(cases)
+        assert int(report.values["commands_accepted"]) == accepted_before
+        assert "rejected" in report.message
+
+        # Still alive and publishing.
+        n = len(probe.received[topics.JOINT_STATES])
+        probe.spin_until(lambda: len(probe.received[topics.JOINT_STATES]) > n + 50, 5.0,
+                         "/joint_states after the bad commands")
+        assert realtime_sim.running
+        assert "rejected /petcat/motor_command (out_of_range" in realtime_sim.output()
+
+    def test_late_subscriber_gets_latched_entities(self, realtime_sim, probe_factory):
+        probe = probe_factory(realtime_sim)
+        _wait_for_sim(probe)
+        probe.spin_for(0.5)  # well after the sim published them
+        probe.subscribe(topics.ENTITIES, MarkerArray)
+        probe.spin_until(lambda: probe.received[topics.ENTITIES], 5.0, "latched entities")
+        entities = decode_entities(probe.received[topics.ENTITIES][0][1])
+        assert [e.name for e in entities] == [e.name for e in scene.ENTITIES]
+        for got, want in zip(entities, scene.ENTITIES, strict=True):
+            assert got.tags == want.tags
+            np.testing.assert_allclose(got.center, want.center)
+            np.testing.assert_allclose(got.half_size, want.half_size)
+        tags = {t for e in entities for t in e.tags}
+        assert {"soft", "elevated", "warm", "play"} <= tags
+
+
+class _Every:
+    """Call ``fn`` whenever ``period`` wall seconds have passed (driven from spin loops)."""
+
+    def __init__(self, period: float, fn: Callable[[], None]) -> None:
+        self.period, self.fn, self.next = period, fn, time.monotonic()
+
+    def __call__(self) -> None:
+        now = time.monotonic()
+        if now >= self.next:
+            self.fn()
+            self.next = max(self.next + self.period, now - self.period)
+
+
+# --------------------------------------------------------------------------- lockstep
+
+
+class TestLockstep:
+    def test_each_command_advances_one_control_period(self, lockstep_sim, probe_factory):
+        probe = probe_factory(lockstep_sim)
+        probe.subscribe(topics.JOINT_STATES, JointState)
+        probe.subscribe(topics.DIAGNOSTICS, DiagnosticArray)
+        _wait_for_sim(probe)  # the idle republish lets a late controller start the loop
+        probe.spin_until(lambda: probe.received[topics.JOINT_STATES], 5.0, "first state")
+
+        def latest(topic: str) -> int:
+            return _stamp_ns(probe.received[topic][-1][1])
+
+        start = latest(topics.JOINT_STATES)
+        period_ns = round(robot.CONTROL_DT * 1e9)
+        for i in range(1, 11):
+            probe.send()
+            probe.spin_until(lambda: latest(topics.JOINT_STATES) > start + (i - 1) * period_ns
+                             and latest(topics.CLOCK) > start + (i - 1) * period_ns,
+                             5.0, f"the state after command {i}")
+            assert latest(topics.JOINT_STATES) == start + i * period_ns
+            assert latest(topics.CLOCK) == start + i * period_ns
+
+        # No command, no time: only republishes of the same instant.
+        n = len(probe.received[topics.JOINT_STATES])
+        probe.spin_for(0.7)
+        idle = [_stamp_ns(m) for _, m in probe.received[topics.JOINT_STATES][n:]]
+        assert len(idle) >= 2, "lockstep must republish the state while idle"
+        assert set(idle) == {start + 10 * period_ns}
+        report = probe.next_diagnostics()
+        assert report.values["clock_mode"] == "lockstep"
+        assert int(report.values["commands_accepted"]) == 10
+        assert report.values["watchdog_engaged"] == "false"  # sim time moves only on commands
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+@pytest.mark.parametrize(
+    ("param", "needle"),
+    [
+        ("clock_mode:=bogus", "clock_mode"),
+        ("state_rate_hz:=1000.0", "state_rate_hz"),
+        ("scene:=kitchen", "scene"),
+        ("seed:=abc", "seed"),
+    ],
+)
+def test_bad_parameters_exit_with_a_clear_error(param, needle):
+    out = subprocess.run(
+        [sys.executable, "-m", "petcat_sim", "--ros-args", "-p", param],
+        cwd=REPO, capture_output=True, text=True, timeout=60,
+    )
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "bad parameter" in out.stdout and needle in out.stdout, out.stdout + out.stderr
