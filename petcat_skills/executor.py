@@ -1,0 +1,294 @@
+"""The skill executor's core (no rclpy): requests in, one MotorCommand per 50 Hz tick out.
+
+A thin node feeds it what arrives on the graph and ticks it (on a 50 Hz timer, or on each
+state message in lockstep mode)::
+
+    core = SkillExecutorCore()
+    core.request_skill(msg.data)          # /petcat/skill (UInt8; HOLD = keep going)
+    core.set_goal(xy) / core.set_cmd_vel(v, now) / core.set_mode(mode)
+    core.update_state(state, now)         # from /joint_states + /imu/data + /odom
+    out = core.tick(now)                  # -> out.command, out.active_skill, out.error ...
+
+What the core guarantees, tick by tick:
+
+- **Fall recovery.** Projected gravity z > -0.5 dispatches ``get_up`` whatever was asked;
+  once ``get_up`` reports upright and stable, control returns to the last requested skill
+  (requests that arrive meanwhile are remembered, not obeyed).
+- **HOLD** keeps the active skill; requesting the active skill again is a HOLD too.
+- **Blending** on every switch (skills.blend): no joint-target jump above
+  ``MAX_BLEND_STEP`` rad per tick, gains cross-faded.
+- **Stale state.** No fresh robot state for ``STALE_STATE_TIMEOUT`` -> a damping command,
+  active skill ``damping`` and ``out.error`` set; on fresh state the skill is re-activated
+  from where the robot is, blended up from limp.
+- **Missing policies.** Requesting ``walk`` or ``crouch`` without a verified
+  ``models/walk.pt`` / ``models/crouch.pt`` warns once (naming the file and the fix) and
+  holds ``stay``.
+- **Never a bad command.** Every command is a validated ``MotorCommand``; a skill that fails
+  (e.g. a policy emitting NaN) is reported and replaced by ``stay``.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from petcat_msgs_py import manifest, robot
+from petcat_msgs_py.errors import ContractError, NonFiniteError
+from petcat_msgs_py.types import Mode, MotorCommand, RobotState, SkillId, as_vector
+from petcat_skills import fall, keyframes
+from petcat_skills.policy import LoadedPolicy, PolicyFormatError, load_policy
+from petcat_skills.skills import (
+    Blender,
+    GetUpSkill,
+    LieBellySkill,
+    PolicySkill,
+    Skill,
+    SkillContext,
+    StaySkill,
+)
+
+#: No fresh robot state for this long (s) -> damping + error (same as the robot's watchdog).
+STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
+#: Model file of each learned skill under models/.
+POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
+DAMPING = "damping"
+
+PolicyLoader = Callable[[str], LoadedPolicy]
+
+
+@dataclass
+class ExecutorStats:
+    """Counters for /diagnostics."""
+
+    ticks: int = 0
+    switches: int = 0
+    falls_detected: int = 0
+    recoveries: int = 0
+    stale_ticks: int = 0
+    stale_episodes: int = 0
+    rejected_requests: int = 0
+    rejected_states: int = 0
+    skill_failures: int = 0
+    policy_missing: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ExecutorOutput:
+    """What one tick produced: the command to send and what to report."""
+
+    command: MotorCommand
+    active_skill: str
+    requested_skill: str
+    switched: bool = False
+    #: set while the core is in its damping safe state (stale robot state)
+    error: str | None = None
+    #: one-off problems to log (policy not installed, a skill failure)
+    warnings: tuple[str, ...] = ()
+
+
+class SkillExecutorCore:
+    """Skill selection, fall recovery, blending and the stale-state safe mode."""
+
+    def __init__(
+        self,
+        models_dir: pathlib.Path = manifest.MODELS_DIR,
+        policy_loader: PolicyLoader | None = None,
+        stale_timeout: float = STALE_STATE_TIMEOUT,
+        initial_skill: SkillId = SkillId.STAY,
+        get_up_frames: keyframes.GetUpKeyframes = keyframes.GET_UP,
+    ) -> None:
+        self.models_dir = pathlib.Path(models_dir)
+        self._load = policy_loader or (lambda name: load_policy(name, self.models_dir))
+        self.stale_timeout = float(stale_timeout)
+        self.stats = ExecutorStats()
+        self.blender = Blender()
+        self.stay = StaySkill()
+        self.get_up = GetUpSkill(get_up_frames)
+        self._skills: dict[SkillId, Skill] = {
+            SkillId.STAY: self.stay,
+            SkillId.LIE_BELLY: LieBellySkill(),
+        }
+        self._policy_tried: set[SkillId] = set()
+        self.requested = SkillId.STAY if initial_skill == SkillId.HOLD else initial_skill
+        self.active: Skill | None = None
+        self.goal_xy: np.ndarray | None = None
+        self.cmd_vel: np.ndarray | None = None
+        self._cmd_vel_at = -np.inf
+        self.mode = Mode.OBSERVING
+        self.state: RobotState | None = None
+        self._state_at = -np.inf
+        self._stale = False
+        self._force_get_up = False
+        self._warnings: list[str] = []
+
+    # ------------------------------------------------------------------ inputs
+    def request_skill(self, value: int | SkillId) -> SkillId:
+        """A brain decision. HOLD keeps the active skill. Raises UnknownIdError (counted)."""
+        try:
+            skill = SkillId.parse(value)
+        except ContractError:
+            self.stats.rejected_requests += 1
+            raise
+        if skill != SkillId.HOLD:
+            self.requested = skill
+        return skill
+
+    def recover(self) -> None:
+        """Run ``get_up`` from the next tick on, fallen or not (a tangled belly-down robot is
+        not "fallen" by the tilt test), then return to the requested skill."""
+        self._force_get_up = True
+
+    def set_goal(self, xy: object) -> None:
+        """Where ``walk`` should go (odom x, y). Raises a ContractError on bad input."""
+        try:
+            self.goal_xy = as_vector(xy, 2, "goal")
+        except ContractError:
+            self.stats.rejected_requests += 1
+            raise
+
+    def set_cmd_vel(self, velocity: object, now: float) -> None:
+        """Manual (vx, vy, wz) for ``walk``; overrides the goal while fresh."""
+        try:
+            self.cmd_vel = as_vector(velocity, 3, "cmd_vel")
+        except ContractError:
+            self.stats.rejected_requests += 1
+            raise
+        self._cmd_vel_at = float(now)
+
+    def set_mode(self, mode: Mode | str) -> None:
+        try:
+            self.mode = Mode.parse(mode.value if isinstance(mode, Mode) else mode)
+        except ContractError:
+            self.stats.rejected_requests += 1
+            raise
+
+    def update_state(self, state: RobotState, now: float) -> None:
+        """The newest robot state, received at ``now``. Non-finite states are rejected."""
+        for what, values in (
+            ("joint position", state.joints.position),
+            ("joint velocity", state.joints.velocity),
+            ("joint effort", state.joints.effort),
+            ("imu orientation", state.imu.orientation),
+            ("imu angular velocity", state.imu.angular_velocity),
+        ):
+            if not np.all(np.isfinite(values)):
+                self.stats.rejected_states += 1
+                raise NonFiniteError(f"robot state {what} is not finite; state ignored")
+        self.state = state
+        self._state_at = float(now)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def active_name(self) -> str:
+        return DAMPING if self.active is None or self._stale else self.active.name
+
+    def _context(self, now: float) -> SkillContext:
+        return SkillContext(
+            now=now,
+            goal_xy=self.goal_xy,
+            cmd_vel=self.cmd_vel,
+            cmd_vel_age=now - self._cmd_vel_at,
+            mode=self.mode,
+        )
+
+    def _policy_skill(self, skill: SkillId) -> Skill | None:
+        """The learned skill if its model verifies; None (and one warning) otherwise."""
+        if skill in self._skills:
+            return self._skills[skill]
+        if skill in self._policy_tried:
+            return None
+        self._policy_tried.add(skill)
+        name = POLICY_FILES[skill]
+        try:
+            policy = self._load(name)
+        except (manifest.ModelIntegrityError, PolicyFormatError) as exc:
+            self.stats.policy_missing[skill.skill_name] = str(exc)
+            self._warnings.append(
+                f"policy not installed: {skill.skill_name} needs a verified models/{name} "
+                f"({exc}); holding stay instead"
+            )
+            return None
+        self._skills[skill] = PolicySkill(skill.skill_name, policy)
+        return self._skills[skill]
+
+    def _resolve(self, skill: SkillId) -> Skill:
+        """The skill that serves a request (stay when a learned one is unavailable)."""
+        if skill in POLICY_FILES:
+            return self._policy_skill(skill) or self.stay
+        return self._skills.get(skill, self.stay)
+
+    def _switch(self, skill: Skill, state: RobotState) -> None:
+        self.blender.start(state.joints.position, state.joints.effort)
+        skill.activate(state)
+        self.active = skill
+        self.stats.switches += 1
+
+    def _output(self, command: MotorCommand, switched: bool,
+                error: str | None = None) -> ExecutorOutput:
+        warnings, self._warnings = tuple(self._warnings), []
+        return ExecutorOutput(
+            command=command,
+            active_skill=self.active_name,
+            requested_skill=self.requested.skill_name,
+            switched=switched,
+            error=error,
+            warnings=warnings,
+        )
+
+    # ------------------------------------------------------------------ the tick
+    def tick(self, now: float) -> ExecutorOutput:
+        """One 50 Hz control period at time ``now`` (same clock as ``update_state``)."""
+        self.stats.ticks += 1
+        state = self.state
+        age = now - self._state_at
+        if state is None or age > self.stale_timeout:
+            return self._damping(now, age)
+        before = self.active_name
+        if self._stale:
+            self._stale = False
+            self.active = None  # re-activate from where the robot is now
+        self._select(state)
+        try:
+            cmd = self.active.step(state, self._context(now))
+        except ContractError as exc:
+            self.stats.skill_failures += 1
+            self._warnings.append(f"skill {self.active.name} failed ({exc}); switching to stay")
+            self._switch(self.stay, state)
+            cmd = self.stay.step(state, self._context(now))
+        out = self.blender.apply(cmd)
+        return self._output(out, switched=self.active_name != before)
+
+    def _select(self, state: RobotState) -> None:
+        """Fall detection first, then the requested skill."""
+        if self.active is not self.get_up and (fall.is_fallen(state) or self._force_get_up):
+            self.stats.falls_detected += int(fall.is_fallen(state))
+            self._force_get_up = False
+            self._switch(self.get_up, state)
+            return
+        if self.active is self.get_up:
+            if not self.get_up.done:
+                return
+            self.stats.recoveries += 1
+        wanted = self._resolve(self.requested)
+        if wanted is not self.active:
+            self._switch(wanted, state)
+
+    def _damping(self, now: float, age: float) -> ExecutorOutput:
+        self.stats.stale_ticks += 1
+        entering = not self._stale
+        if entering:
+            self.stats.stale_episodes += 1
+        self._stale = True
+        q = self.state.joints.position if self.state is not None else None
+        if self.state is None:
+            why = "no robot state received yet"
+        else:
+            why = f"no fresh robot state for {age * 1000:.0f} ms (limit " \
+                  f"{self.stale_timeout * 1000:.0f} ms)"
+        error = f"{why}: sending damping; check the robot driver / sim and /joint_states"
+        cmd = MotorCommand.damping(q=q)
+        self.blender.record(cmd)
+        return self._output(cmd, switched=entering, error=error)
