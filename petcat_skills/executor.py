@@ -244,7 +244,8 @@ class SkillExecutorCore:
         self.stats.ticks += 1
         state = self.state
         age = now - self._state_at
-        if state is None or age > self.stale_timeout:
+        # Same edge as the robot's watchdog: stale once ``stale_timeout`` has fully passed.
+        if state is None or age >= self.stale_timeout - 1e-9:
             return self._damping(now, age)
         before = self.active_name
         if self._stale:

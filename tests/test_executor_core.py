@@ -1,0 +1,234 @@
+"""SkillExecutorCore: skill switching, HOLD, fall recovery and hand-back, blending bound,
+stale-state damping, missing policies, and bad input, driven tick by tick on the physics core
+the way the executor node drives it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from petcat_msgs_py import robot
+from petcat_msgs_py.errors import NonFiniteError, SizeError, UnknownIdError
+from petcat_msgs_py.types import ACTIVE_SKILLS, MotorCommand, RobotState, SkillId
+from petcat_sim.physics import PhysicsCore
+from petcat_skills.executor import STALE_STATE_TIMEOUT, SkillExecutorCore
+from petcat_skills.skills import MAX_BLEND_STEP
+
+
+class FakePolicy:
+    """A LoadedPolicy stand-in with a constant action (no torch needed)."""
+
+    class metadata:  # noqa: N801 - mirrors LoadedPolicy.metadata
+        command_names = ["vx", "vy", "wz"]
+        action_scale = 0.5
+
+    source = "fake"
+    default_pose = robot.HOME_POSE
+    kp = np.full(12, 35.0)
+    kd = np.zeros(12)
+    command_low = np.full(3, -1.0)
+    command_high = np.full(3, 1.0)
+
+    def __init__(self, action: float) -> None:
+        self.action = action
+
+    def act(self, obs):
+        return np.full(12, self.action)
+
+    def joint_targets(self, action):
+        return self.default_pose + 0.5 * action
+
+
+class Loop:
+    """Physics core + executor core, ticked together (lockstep, 20 ms per tick)."""
+
+    def __init__(self, physics: PhysicsCore, ex: SkillExecutorCore, state: RobotState):
+        self.physics, self.ex, self.state = physics, ex, state
+        self.outputs = []
+
+    def tick(self, send_state: bool = True):
+        if send_state:
+            self.ex.update_state(self.state, self.physics.time)
+        out = self.ex.tick(self.physics.time)
+        self.state = self.physics.step_control(out.command)
+        self.outputs.append(out)
+        return out
+
+    def run(self, ticks: int, until=None):
+        for _ in range(ticks):
+            out = self.tick()
+            if until is not None and until(out, self.state):
+                return out
+        return None
+
+
+@pytest.fixture(scope="module")
+def physics() -> PhysicsCore:
+    return PhysicsCore(scene="flat")
+
+
+@pytest.fixture
+def empty_models(tmp_path):
+    """A models/ folder with no walk.pt or crouch.pt."""
+    (tmp_path / "MANIFEST.json").write_text('{"models": {}}\n')
+    return tmp_path
+
+
+def standing_loop(physics: PhysicsCore, **kwargs) -> Loop:
+    physics.reset("home")
+    cmd = MotorCommand.create(robot.HOME_POSE, kp=80.0, kd=2.0)
+    for _ in range(50):
+        state = physics.step_control(cmd)
+    return Loop(physics, SkillExecutorCore(**kwargs), state)
+
+
+def test_starts_in_stay_and_hold_keeps_the_active_skill(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models)
+    assert loop.tick().active_skill == "stay"
+    loop.ex.request_skill(SkillId.LIE_BELLY)
+    out = loop.tick()
+    assert out.active_skill == "lie_belly" and out.switched
+    loop.run(20)
+    assert loop.ex.request_skill(0) == SkillId.HOLD
+    loop.run(10)
+    assert loop.outputs[-1].active_skill == "lie_belly"
+    assert loop.ex.requested == SkillId.LIE_BELLY
+    # Requesting the active skill again does not restart it.
+    ticks_before = loop.ex.active.ticks
+    loop.ex.request_skill(SkillId.LIE_BELLY)
+    loop.tick()
+    assert loop.ex.active.ticks == ticks_before + 1
+    assert all(o.active_skill in ACTIVE_SKILLS for o in loop.outputs)
+
+
+def test_every_switch_blends_within_the_target_step_bound(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models)
+    rng = np.random.default_rng(3)
+    prev = None
+    checked = 0
+    for _ in range(12):
+        loop.ex.request_skill(int(rng.choice([SkillId.STAY, SkillId.LIE_BELLY])))
+        for _ in range(int(rng.integers(3, 40))):
+            out = loop.tick()
+            if out.switched or loop.ex.blender.blending:
+                if prev is not None and np.any(prev.kp > 0):
+                    assert np.max(np.abs(out.command.q - prev.q)) <= MAX_BLEND_STEP + 1e-12
+                    checked += 1
+            prev = out.command
+    assert checked > 5
+
+
+def test_walk_without_a_model_warns_once_and_holds_stay(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models)
+    loop.ex.request_skill(SkillId.LIE_BELLY)
+    loop.run(30)
+    loop.ex.request_skill(SkillId.WALK)
+    out = loop.tick()
+    assert out.active_skill == "stay"
+    assert len(out.warnings) == 1
+    assert "policy not installed" in out.warnings[0] and "walk.pt" in out.warnings[0]
+    loop.ex.request_skill(SkillId.CROUCH)
+    out = loop.tick()
+    assert out.active_skill == "stay" and "crouch.pt" in out.warnings[0]
+    loop.ex.request_skill(SkillId.WALK)
+    loop.run(5)
+    assert not any(o.warnings for o in loop.outputs[-5:])  # once only
+    assert set(loop.ex.stats.policy_missing) == {"walk", "crouch"}
+
+
+def test_walk_runs_when_a_policy_is_installed(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models,
+                         policy_loader=lambda name: FakePolicy(action=0.0))
+    loop.ex.request_skill(SkillId.WALK)
+    loop.ex.set_cmd_vel([0.5, 0.0, 0.0], physics.time)
+    loop.run(15)
+    assert loop.outputs[-1].active_skill == "walk"
+    np.testing.assert_allclose(loop.outputs[-1].command.q, robot.HOME_POSE)
+
+
+def test_a_policy_that_emits_nan_is_replaced_by_stay(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models,
+                         policy_loader=lambda name: FakePolicy(action=float("nan")))
+    loop.ex.request_skill(SkillId.WALK)
+    out = loop.tick()
+    assert out.active_skill == "stay" and "non-finite" in out.warnings[0]
+    assert np.all(np.isfinite(out.command.as_matrix()))
+    assert loop.ex.stats.skill_failures == 1
+
+
+def test_fall_dispatches_get_up_and_control_returns_to_the_requested_skill(physics,
+                                                                            empty_models):
+    loop = standing_loop(physics, models_dir=empty_models)
+    loop.run(10)
+    loop.physics.push(np.array([0.0, 4.0, 0.0]))  # a hard shove sideways
+    out = loop.run(100, until=lambda o, s: o.active_skill == "get_up")
+    assert out is not None, "the push did not trip fall detection"
+    assert loop.ex.stats.falls_detected == 1
+    # A request during recovery is remembered, not obeyed.
+    loop.ex.request_skill(SkillId.LIE_BELLY)
+    out = loop.run(400, until=lambda o, s: o.active_skill != "get_up")
+    assert out is not None, "get_up never handed back"
+    assert out.active_skill == "lie_belly" and loop.ex.stats.recoveries == 1
+    assert loop.state.projected_gravity[2] < -0.95
+
+
+def test_get_up_from_the_back_then_stay_keeps_standing(physics, empty_models):
+    # default_rng([7, 2]) lands the robot on its back (checked below).
+    state = physics.reset_fallen(np.random.default_rng([7, 2]))
+    assert state.projected_gravity[2] > 0.8
+    loop = Loop(physics, SkillExecutorCore(models_dir=empty_models), state)
+    assert loop.tick().active_skill == "get_up"
+    out = loop.run(450, until=lambda o, s: o.active_skill == "stay")
+    assert out is not None
+    loop.run(100)
+    assert loop.state.base.position[2] > 0.25 and loop.state.projected_gravity[2] < -0.95
+
+
+def test_stale_state_sends_damping_and_recovers(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models)
+    loop.run(20)
+    stale_ticks = int(np.ceil(STALE_STATE_TIMEOUT / robot.CONTROL_DT)) + 2
+    outs = [loop.tick(send_state=False) for _ in range(stale_ticks)]
+    # The state of tick 0 is 20 ms old at tick 1 ... 100 ms old (stale) at tick 5.
+    fresh, stale = outs[:4], outs[4:]
+    assert all(o.active_skill == "stay" and o.error is None for o in fresh)
+    assert stale and all(o.active_skill == "damping" for o in stale)
+    assert all(np.all(o.command.kp == 0) and np.all(o.command.kd > 0) for o in stale)
+    assert "no fresh robot state" in stale[0].error
+    assert loop.ex.stats.stale_episodes == 1
+    out = loop.tick()
+    assert out.active_skill == "stay" and out.error is None and out.switched
+    assert np.all(out.command.kp < 80.0)  # stiffness blends up from limp
+
+
+def test_no_state_yet_means_damping():
+    ex = SkillExecutorCore()
+    out = ex.tick(0.0)
+    assert out.active_skill == "damping" and "no robot state" in out.error
+    assert np.all(out.command.kp == 0)
+
+
+def test_bad_requests_raise_contract_errors_and_are_counted(empty_models):
+    ex = SkillExecutorCore(models_dir=empty_models)
+    with pytest.raises(UnknownIdError, match="valid ids"):
+        ex.request_skill(9)
+    with pytest.raises(NonFiniteError):
+        ex.set_goal([float("nan"), 0.0])
+    with pytest.raises(SizeError):
+        ex.set_cmd_vel([1.0, 2.0], 0.0)
+    with pytest.raises(UnknownIdError):
+        ex.set_mode("SLEEPING")
+    assert ex.stats.rejected_requests == 4
+    assert ex.requested == SkillId.STAY and ex.goal_xy is None and ex.cmd_vel is None
+
+
+def test_non_finite_state_is_rejected(physics):
+    ex = SkillExecutorCore()
+    state = physics.reset("home")
+    bad = RobotState(stamp=state.stamp,
+                     joints=type(state.joints)(state.joints.position * np.nan,
+                                               state.joints.velocity, state.joints.effort),
+                     imu=state.imu, base=state.base)
+    with pytest.raises(NonFiniteError, match="joint position"):
+        ex.update_state(bad, 0.0)
+    assert ex.state is None and ex.stats.rejected_states == 1
