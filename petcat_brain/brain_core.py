@@ -21,10 +21,11 @@ from typing import Protocol
 import numpy as np
 
 from petcat_brain.attractor import GateResult, ModeAttractor, ModeChange, Outcome, SkillGate
-from petcat_brain.decision import DecisionPeriodSampler, EntityInfo, GoalSelector
+from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
 from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
 from petcat_msgs_py import manifest
+from petcat_msgs_py.entities import Entity
 from petcat_msgs_py.types import Mode, SkillId
 
 log = logging.getLogger(__name__)
@@ -131,7 +132,7 @@ class Decision:
 
 class BrainCore:
     def __init__(self, config: BrainConfig | None = None, policy: BrainPolicy | None = None,
-                 entities: tuple[EntityInfo, ...] | None = None) -> None:
+                 entities: tuple[Entity, ...] | None = None) -> None:
         self.config = config or BrainConfig()
         self._policy_given = policy
         self._entities = entities
@@ -188,9 +189,7 @@ class BrainCore:
         if now < self._time:
             # The clock went backwards (a sim restart): keep state, re-anchor the schedule.
             log.warning("brain clock went back %.3f s; re-anchoring", self._time - now)
-            if self.attractor is not None:
-                self.attractor.shift_time(now - self._time)
-            self._time = now
+            self.rebase(now)
             return []
         changes: list[ModeChange] = []
         if self.attractor is not None:
@@ -205,6 +204,16 @@ class BrainCore:
         self.mood.step(now - self._time)
         self._time = now
         return changes
+
+    def rebase(self, now: float) -> None:
+        """Declare that ``now`` is the instant last advanced to: no time passes for the mood
+        or the attractor (after a clock reset, or when sim time first becomes valid)."""
+        if self._time is None:
+            self.start(now)
+            return
+        if self.attractor is not None:
+            self.attractor.shift_time(float(now) - self._time)
+        self._time = float(now)
 
     def set_forced_mode(self, mode: Mode | None, now: float) -> list[ModeChange]:
         """Pin the mode (None frees it). Applies at once."""
@@ -221,7 +230,7 @@ class BrainCore:
     def set_decision_period(self, fixed: float | None) -> None:
         self.periods.fixed = fixed
 
-    def set_entities(self, entities: tuple[EntityInfo, ...]) -> None:
+    def set_entities(self, entities: tuple[Entity, ...]) -> None:
         self._entities = entities
         self.goals.set_entities(entities)
 

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
 from petcat_brain.attractor import MODE_TABLE, GoalKind
 from petcat_brain.geometry import Footprint, distance_to_footprint
+from petcat_msgs_py.entities import Entity, decode_entities, encode_entities
 from petcat_msgs_py.types import Mode
 
 PERIOD_LOW_S = 1.5
@@ -76,39 +76,26 @@ class DecisionPeriodSampler:
 # --------------------------------------------------------------------------- entities
 
 
-@dataclass(frozen=True)
-class EntityInfo:
-    """A tagged room entity as the brain knows it (from /petcat/entities or the defaults)."""
-
-    name: str
-    tags: tuple[str, ...]
-    center: tuple[float, float, float]
-    half_size: tuple[float, float, float]
-
-    @property
-    def footprint(self) -> Footprint:
-        return Footprint(self.center[:2], self.half_size[:2])
-
-    def has(self, tag: str) -> bool:
-        return tag in self.tags
+def footprint_of(entity: Entity) -> Footprint:
+    return Footprint(tuple(entity.center[:2]), tuple(entity.half_size[:2]))
 
 
-def default_entities() -> tuple[EntityInfo, ...]:
-    """The living room's entities from ``petcat_sim.scene`` (defaults only)."""
+def default_entities() -> tuple[Entity, ...]:
+    """The living room's entities from ``petcat_sim.scene`` (defaults only), decoded from the
+    very MarkerArray the sim publishes, so they equal what the node hears."""
     from petcat_sim.scene import ENTITIES
 
-    return tuple(EntityInfo(e.name, tuple(e.tags), tuple(e.center), tuple(e.half_size))
-                 for e in ENTITIES)
+    return tuple(decode_entities(encode_entities(ENTITIES, stamp=0.0)))
 
 
-def soft_footprints(entities: Iterable[EntityInfo]) -> list[Footprint]:
+def soft_footprints(entities: Iterable[Entity]) -> list[Footprint]:
     """Footprints of the soft-tagged entities (what r_comfort rewards being near)."""
-    return [e.footprint for e in entities if e.has("soft")]
+    return [footprint_of(e) for e in entities if e.has_tag("soft")]
 
 
-def room_half_extent(entities: Iterable[EntityInfo]) -> float:
+def room_half_extent(entities: Iterable[Entity]) -> float:
     """Half-size of the square room, from the wall entities (inner faces)."""
-    walls = [e for e in entities if e.has("obstacle") and e.name.startswith("wall")]
+    walls = [e for e in entities if e.has_tag("obstacle") and e.name.startswith("wall")]
     if not walls:
         return DEFAULT_ROOM_HALF
     inner = [min(abs(e.center[0]) - e.half_size[0], abs(e.center[1]) - e.half_size[1])
@@ -128,16 +115,16 @@ class GoalSelector:
     """
 
     def __init__(self, rng: np.random.Generator,
-                 entities: Iterable[EntityInfo] | None = None) -> None:
+                 entities: Iterable[Entity] | None = None) -> None:
         self._rng = rng
         self._visit_spot: np.ndarray | None = None
         self.set_entities(default_entities() if entities is None else entities)
 
-    def set_entities(self, entities: Iterable[EntityInfo]) -> None:
+    def set_entities(self, entities: Iterable[Entity]) -> None:
         self.entities = tuple(entities)
         self.room_half = room_half_extent(self.entities)
-        self._obstacles = [e.footprint for e in self.entities
-                           if (e.has("obstacle") or e.has("elevated"))
+        self._obstacles = [footprint_of(e) for e in self.entities
+                           if (e.has_tag("obstacle") or e.has_tag("elevated"))
                            and not e.name.startswith("wall")]
         self._visit_spot = None
 
@@ -150,7 +137,7 @@ class GoalSelector:
         if play_target is not None:
             return np.asarray(play_target, dtype=float)[:2]
         for e in self.entities:
-            if e.has("play"):
+            if e.has_tag("play"):
                 return np.asarray(e.center[:2], dtype=float)
         return None
 
@@ -168,9 +155,9 @@ class GoalSelector:
         elif kind is GoalKind.STALK and ball is not None:
             goal = stalk_step(trunk_xy, ball)
         elif kind is GoalKind.COMFORT:
-            goal = self._spot(trunk_xy, [e for e in self.entities if e.has("soft")])
+            goal = self._spot(trunk_xy, [e for e in self.entities if e.has_tag("soft")])
         elif kind is GoalKind.VANTAGE:
-            spots = [e for e in self.entities if e.has("warm") or e.has("elevated")]
+            spots = [e for e in self.entities if e.has_tag("warm") or e.has_tag("elevated")]
             goal = self._spot(trunk_xy, spots)
         else:
             goal = self.waypoint(trunk_xy)
@@ -195,23 +182,23 @@ class GoalSelector:
         lim = self.room_half - GOAL_CLEARANCE
         return np.clip(np.asarray(xy, dtype=float)[:2], -lim, lim)
 
-    def _spot(self, trunk_xy: np.ndarray, spots: list[EntityInfo]) -> np.ndarray:
+    def _spot(self, trunk_xy: np.ndarray, spots: list[Entity]) -> np.ndarray:
         if self._visit_spot is None:
             if not spots:
                 self._visit_spot = trunk_xy.copy()
             else:
                 # Nearer spots are likelier, but a far one is chosen sometimes (cats do).
-                d = np.array([distance_to_footprint(trunk_xy, s.footprint) for s in spots])
+                d = np.array([distance_to_footprint(trunk_xy, footprint_of(s)) for s in spots])
                 p = np.exp(-d / 2.0)
                 pick = spots[int(self._rng.choice(len(spots), p=p / p.sum()))]
                 self._visit_spot = self.approach_point(trunk_xy, pick)
         return self._visit_spot
 
-    def approach_point(self, trunk_xy: np.ndarray, entity: EntityInfo) -> np.ndarray:
+    def approach_point(self, trunk_xy: np.ndarray, entity: Entity) -> np.ndarray:
         """Where to stand to use ``entity``: on it if it is low and walkable (bed, sunny
         patch), else just in front of its nearest side (the couch is too high to walk onto)."""
         center = np.asarray(entity.center[:2], dtype=float)
-        if not (entity.has("elevated") or entity.has("obstacle")):
+        if not (entity.has_tag("elevated") or entity.has_tag("obstacle")):
             return center
         half = np.asarray(entity.half_size[:2], dtype=float)
         rel = trunk_xy - center

@@ -27,6 +27,7 @@ from petcat_brain.decision import (
     DecisionPeriodSampler,
     GoalSelector,
     default_entities,
+    footprint_of,
     parse_decision_period,
     soft_footprints,
 )
@@ -383,7 +384,7 @@ def test_goals_fit_the_mode_and_stay_inside_the_room():
         assert np.linalg.norm(g[:2] - trunk) >= 1.0 and goals.is_free(g[:2])
         waypoints.append(g[:2])
     assert np.unique(np.round(waypoints, 3), axis=0).shape[0] > 150  # fresh each time
-    couch, bed = default_entities()[0].footprint, default_entities()[2].footprint
+    couch, bed = (footprint_of(e) for e in default_entities() if e.name in ("couch", "cat_bed"))
     for _ in range(50):
         goals.new_visit()
         g = goals.select(Mode.RESTING, trunk, None)

@@ -1,0 +1,445 @@
+"""The brain node ``brain``: a thin ROS wrapper of ``BrainCore``.
+
+Decides on a one-shot timer re-armed each time with a fresh period (U(1.5, 4.0) s, or the
+fixed ``decision_period``), on the node clock (sim time with use_sim_time). Each decision
+publishes /petcat/goal (fitting the mode) and then /petcat/skill. /petcat/mode is latched and
+published on every change; /petcat/mood at ``mood_rate_hz``; /diagnostics at 1 Hz (steady
+clock, so a brain waiting for /clock still reports). While /petcat/active_skill is
+``get_up`` (or the IMU says the trunk is fallen) the brain publishes no decision.
+
+Subscribes /odom, /imu/data (optional), /petcat/play_target, /petcat/active_skill and
+/petcat/entities. Bad messages are counted on /diagnostics, logged (throttled) and ignored.
+
+    python -m petcat_brain --ros-args -p seed:=3 -p decision_period:=2.0
+    ros2 param set /brain forced_mode PLAYING     # '' frees the attractor again
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Float32MultiArray, String, UInt8
+from visualization_msgs.msg import MarkerArray
+
+from petcat_brain.brain_core import POLICY_KINDS, BrainConfig, BrainCore, Decision, load_policy
+from petcat_brain.decision import FIXED_PERIOD_RANGE, STOCHASTIC, parse_decision_period
+from petcat_brain.observation import ObservationInputs
+from petcat_msgs_py import codec, qos, topics
+from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
+from petcat_msgs_py.entities import decode_entities
+from petcat_msgs_py.errors import ContractError, UnknownIdError
+from petcat_msgs_py.types import ACTIVE_SKILLS, MOOD_LABELS, BaseSample, Mode, Mood
+from petcat_msgs_py.types import projected_gravity as gravity_in_body
+from petcat_skills.fall import FALLEN_GRAVITY_Z
+
+NODE_NAME = "brain"
+GET_UP = "get_up"
+#: A play target not heard from for this long (node clock) is no longer seen.
+PLAY_TARGET_TIMEOUT_S = 1.0
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Sampled periods and decision times kept for inspection (tests, dashboards).
+HISTORY = 1000
+
+
+class ConfigError(ValueError):
+    """A parameter value the brain cannot run with."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    doc: str
+    read_only: bool = True
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    dynamic_typing: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(name=self.name, description=self.doc, read_only=self.read_only,
+                                dynamic_typing=self.dynamic_typing)
+        if isinstance(self.default, bool):
+            d.type = ParameterType.PARAMETER_BOOL
+        elif isinstance(self.default, int):
+            d.type = ParameterType.PARAMETER_INTEGER
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high),
+                                            step=0)]
+        elif isinstance(self.default, float):
+            d.type = ParameterType.PARAMETER_DOUBLE
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(self.low), to_value=float(self.high), step=0.0)]
+        else:
+            d.type = ParameterType.PARAMETER_STRING
+            if self.choices:
+                d.additional_constraints = "one of: " + ", ".join(self.choices)
+        return d
+
+
+_MODES_OR_EMPTY = ("", *(m.value for m in Mode))
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("seed", 0, "seed of every random stream of the brain (mood, modes, masks, "
+              "goals, periods, random policy)", low=0, high=2**31 - 1),
+    ParamSpec("attractor_enabled", True, "false: no modes and no skill masks (ablation "
+              "'attractors off'); /petcat/mode is then not published"),
+    ParamSpec("mood_enabled", True, "false: mood held at zero (ablation 'no mood')"),
+    ParamSpec("decision_period", STOCHASTIC, "'stochastic' (T ~ U(1.5, 4.0) s) or a fixed "
+              f"period in seconds (string or number), in [{FIXED_PERIOD_RANGE[0]}, "
+              f"{FIXED_PERIOD_RANGE[1]}]; applies from the next decision",
+              read_only=False, dynamic_typing=True),
+    ParamSpec("forced_mode", "", "pin the attractor to a mode (e.g. PLAYING); '' = free",
+              read_only=False, choices=_MODES_OR_EMPTY),
+    ParamSpec("initial_mode", "", "mode at start; '' = sampled from the mood softmax",
+              choices=_MODES_OR_EMPTY),
+    ParamSpec("policy", "auto", "auto: models/brain.zip if it verifies against the manifest, "
+              "else uniform-random (with a warning); trained: fail without it; random",
+              choices=POLICY_KINDS),
+    ParamSpec("mood_rate_hz", 5.0, "rate of /petcat/mood (node clock)", low=1.0, high=10.0),
+)
+
+
+# decision_period takes "stochastic" or a number, so `ros2 param set /brain decision_period
+# 2.0` (which sends a double) works as well as the string form.
+_PARAMETER_TYPES = {
+    "decision_period": (Parameter.Type.STRING, Parameter.Type.DOUBLE, Parameter.Type.INTEGER),
+}
+
+
+def check_policy_kind(value: object) -> str:
+    if value not in POLICY_KINDS:
+        raise ValueError(f"policy {value!r} is not one of {POLICY_KINDS}")
+    return str(value)
+
+
+def parse_mode_parameter(name: str, value: str) -> Mode | None:
+    """'' -> None, 'playing' -> Mode.PLAYING; ValueError naming the valid modes otherwise."""
+    if not str(value).strip():
+        return None
+    try:
+        return Mode.parse(value)
+    except UnknownIdError as exc:
+        raise ValueError(f"{name}: {exc}; or '' for none") from None
+
+
+class BrainNode(Node):
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        values = self._declare_parameters()
+        self.rejections = RejectionCounter()
+        self.counts: collections.Counter = collections.Counter()
+        self.decision_periods: collections.deque[float] = collections.deque(maxlen=HISTORY)
+        """the periods sampled for the decision timer, in order"""
+        self.decision_times: collections.deque[float] = collections.deque(maxlen=HISTORY)
+        """node-clock times of the published decisions"""
+        self.last_decision: Decision | None = None
+
+        policy, warning = load_policy(values["policy"], seed=values["seed"])
+        self.policy_warning = warning
+        if warning:
+            self.get_logger().warning(warning)
+        self.core = BrainCore(
+            BrainConfig(
+                seed=values["seed"],
+                attractor_enabled=values["attractor_enabled"],
+                mood_enabled=values["mood_enabled"],
+                decision_period=parse_decision_period(values["decision_period"]),
+                initial_mode=parse_mode_parameter("initial_mode", values["initial_mode"]),
+                forced_mode=parse_mode_parameter("forced_mode", values["forced_mode"]),
+            ),
+            policy=policy,
+        )
+        self.get_logger().info(f"policy: {policy.name}")
+
+        self._base: BaseSample | None = None
+        self._imu_fallen = False
+        self._play_target: np.ndarray | None = None
+        self._play_target_at = -math.inf
+        self._active_skill: str | None = None
+        self._skill_since: float | None = None
+        self._entities_heard = False
+
+        self._pub_skill = self.create_publisher(UInt8, topics.SKILL, qos.DECISION)
+        self._pub_goal = self.create_publisher(PointStamped, topics.GOAL, qos.DECISION)
+        self._pub_mode = self.create_publisher(String, topics.MODE, qos.LATCHED)
+        self._pub_mood = self.create_publisher(Float32MultiArray, topics.MOOD, qos.DEFAULT)
+        self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DEFAULT)
+
+        self._subscribe(Odometry, topics.ODOM, qos.SENSOR, self._on_odom)
+        self._subscribe(Imu, topics.IMU, qos.SENSOR, self._on_imu)
+        self._subscribe(PointStamped, topics.PLAY_TARGET, qos.SENSOR, self._on_play_target)
+        self._subscribe(String, topics.ACTIVE_SKILL, qos.LATCHED, self._on_active_skill)
+        self._subscribe(MarkerArray, topics.ENTITIES, qos.LATCHED, self._on_entities)
+
+        # Before /clock arrives (use_sim_time) the node clock reads 0: start the core there
+        # (so /petcat/mode is latched at once) and re-anchor it without elapsed time once the
+        # clock becomes valid.
+        now = self._now()
+        self._clock_valid = now > 0.0
+        self._started_at = now
+        self._publish_mode_changes(self.core.start(now))
+
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        # Armed once the clock is valid, so the first decision comes one period after the
+        # sim starts rather than at once for a deadline that passed while time read 0.
+        self._decision_timer = self.create_timer(1.0, self._on_decision_timer, autostart=False)
+        if self._clock_valid:
+            self._arm_decision_timer()
+        self.create_timer(1.0 / values["mood_rate_hz"], self._on_mood_timer)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # ------------------------------------------------------------------ parameters
+    def _declare_parameters(self) -> dict[str, object]:
+        values: dict[str, object] = {}
+        for spec in PARAMETERS:
+            try:
+                values[spec.name] = self.declare_parameter(
+                    spec.name, spec.default, spec.descriptor()).value
+            except InvalidParameterTypeException as exc:
+                raise ConfigError(f"parameter {spec.name} must be of type "
+                                  f"{type(spec.default).__name__} (e.g. {spec.name}:="
+                                  f"{spec.default!r}): {exc}") from None
+            except (InvalidParameterValueException, ParameterException) as exc:
+                raise ConfigError(f"parameter {spec.name}: {exc} ({spec.doc})") from None
+        for name, check in self._checks().items():
+            try:
+                check(values[name])
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
+        return values
+
+    @staticmethod
+    def _checks() -> dict[str, Callable[[object], object]]:
+        return {
+            "decision_period": parse_decision_period,
+            "forced_mode": lambda v: parse_mode_parameter("forced_mode", v),
+            "initial_mode": lambda v: parse_mode_parameter("initial_mode", v),
+            "policy": check_policy_kind,
+        }
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        checks = self._checks()
+        for p in params:
+            if p.name not in checks:
+                continue
+            allowed = _PARAMETER_TYPES.get(p.name, (Parameter.Type.STRING,))
+            if p.type_ not in allowed:
+                reason = (f"{p.name} must be of type "
+                          f"{' or '.join(t.name.lower() for t in allowed)}, got "
+                          f"{p.type_.name.lower()}")
+                self.get_logger().warning(f"rejected parameter {p.name}={p.value!r}: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
+            try:
+                checks[p.name](p.value)
+            except ValueError as exc:
+                self.get_logger().warning(f"rejected parameter {p.name}={p.value!r}: {exc}")
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        now = self._now()
+        for p in params:
+            if p.name == "forced_mode":
+                mode = parse_mode_parameter("forced_mode", p.value)
+                self.get_logger().info(f"forced_mode -> {mode.value if mode else 'free'}")
+                self._publish_mode_changes(self.core.set_forced_mode(mode, now))
+            elif p.name == "decision_period":
+                self.core.set_decision_period(parse_decision_period(p.value))
+                self.get_logger().info(f"decision_period -> {p.value}")
+
+    # ------------------------------------------------------------------ time
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _advance(self) -> float:
+        """Advance the core to the node clock; publishes mode changes. Returns now."""
+        now = self._now()
+        if not self._clock_valid and now > 0.0:
+            self._clock_valid = True
+            self._started_at = now
+            self.core.rebase(now)
+            self._arm_decision_timer()
+        self._publish_mode_changes(self.core.advance(now))
+        return now
+
+    def _arm_decision_timer(self) -> None:
+        period = self.core.next_period()
+        self.decision_periods.append(period)
+        self._decision_timer.timer_period_ns = int(round(period * 1e9))
+        self._decision_timer.reset()
+
+    # ------------------------------------------------------------------ decisions
+    def _on_decision_timer(self) -> None:
+        self._decision_timer.cancel()
+        try:
+            self.decide()
+        finally:
+            self._arm_decision_timer()
+
+    def decide(self) -> Decision | None:
+        """One decision, published; None (nothing published) while waiting."""
+        now = self._advance()
+        if self._active_skill == GET_UP or self._imu_fallen:
+            self.counts["skipped_get_up"] += 1
+            return None
+        if self._base is None:
+            self.counts["waiting_for_odom"] += 1
+            self.get_logger().warning(
+                f"no valid {topics.ODOM} yet: not deciding (is the sim or robot driver "
+                "running, on this ROS_DOMAIN_ID?)", throttle_duration_sec=5.0)
+            return None
+        since = self._skill_since if self._skill_since is not None else self._started_at
+        seen = now - self._play_target_at <= PLAY_TARGET_TIMEOUT_S
+        inputs = ObservationInputs(base=self._base, time_in_skill=max(0.0, now - since),
+                                   play_target=self._play_target if seen else None)
+        try:
+            decision = self.core.decide(inputs, now)
+        except ValueError as exc:  # a non-finite observation from odd but valid input
+            self.counts["decision_errors"] += 1
+            self.get_logger().error(f"brain decision failed: {exc}", throttle_duration_sec=5.0)
+            return None
+        self._pub_goal.publish(codec.encode_point(decision.goal, now))
+        self._pub_skill.publish(codec.encode_skill(decision.skill))
+        self.decision_times.append(now)
+        self.last_decision = decision
+        self.counts["decisions"] += 1
+        self.counts[f"outcome/{decision.outcome.value}"] += 1
+        self.get_logger().debug(
+            f"{decision.mode.value if decision.mode else '-'}: {decision.proposed.skill_name}"
+            f" -> {decision.skill.skill_name} ({decision.outcome.value}), goal "
+            f"{np.round(decision.goal[:2], 2).tolist()}")
+        return decision
+
+    def _publish_mode_changes(self, changes: list) -> None:
+        for change in changes:
+            self._pub_mode.publish(codec.encode_string(change.mode.value))
+            self.counts["mode_changes"] += 1
+            self.get_logger().info(f"mode {change.previous.value if change.previous else '-'}"
+                                   f" -> {change.mode.value} ({change.reason})")
+
+    def _on_mood_timer(self) -> None:
+        self._advance()
+        self._pub_mood.publish(codec.encode_mood(Mood(self.core.mood.values)))
+
+    # ------------------------------------------------------------------ inputs
+    def _subscribe(self, msg_type: type, topic: str, profile: object,
+                   handler: Callable[[object], None]) -> None:
+        def callback(msg: object) -> None:
+            try:
+                handler(msg)
+            except ContractError as exc:
+                self._reject(topic, exc)
+
+        self.create_subscription(msg_type, topic, callback, profile)
+
+    def _reject(self, topic: str, exc: ContractError) -> None:
+        if self.rejections.record_error(topic, exc, time.monotonic()):
+            self.get_logger().warning(self.rejections.log_line(topic, exc.reason))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        _, self._base = codec.decode_odometry(msg)
+
+    def _on_imu(self, msg: Imu) -> None:
+        _, sample = codec.decode_imu(msg)
+        self._imu_fallen = bool(gravity_in_body(sample.orientation)[2] > FALLEN_GRAVITY_Z)
+
+    def _on_play_target(self, msg: PointStamped) -> None:
+        _, xyz = codec.decode_point(msg, "play target")
+        self._play_target, self._play_target_at = xyz, self._now()
+
+    def _on_active_skill(self, msg: String) -> None:
+        name = str(getattr(msg, "data", ""))
+        if name not in ACTIVE_SKILLS:
+            raise UnknownIdError(f"active skill {name!r} is not one of {list(ACTIVE_SKILLS)}")
+        if name != self._active_skill:
+            if name == GET_UP:
+                self.get_logger().info("get_up active: the brain waits")
+            self._active_skill, self._skill_since = name, self._now()
+
+    def _on_entities(self, msg: MarkerArray) -> None:
+        entities = tuple(decode_entities(msg))
+        self.core.set_entities(entities)
+        self._entities_heard = True
+        self.counts["entity_updates"] += 1
+
+    # ------------------------------------------------------------------ diagnostics
+    def status(self) -> tuple[Level, str, dict[str, object]]:
+        mode = self.core.mode
+        values: dict[str, object] = {
+            "mode": mode.value if mode else "none (attractor off)",
+            "forced_mode": self.core.forced_mode.value if self.core.forced_mode else "",
+            "policy": self.core.policy.name,
+            "active_skill": self._active_skill or "",
+            "node_time": self._now(),
+            "last_period_s": self.decision_periods[-1] if self.decision_periods else 0.0,
+            "entities_from_topic": self._entities_heard,
+            **{f"mood/{k}": float(v) for k, v in zip(MOOD_LABELS, self.core.mood.values,
+                                                     strict=True)},
+            **dict(sorted(self.counts.items())),
+        }
+        if self._base is None:
+            return Level.WARN, f"waiting for {topics.ODOM}", values
+        if self._active_skill == GET_UP or self._imu_fallen:
+            return Level.OK, "waiting: get_up", values
+        if self.policy_warning:
+            return Level.WARN, "deciding with a uniform-random policy (no trained brain)", values
+        return Level.OK, "deciding", values
+
+    def publish_diagnostics(self) -> None:
+        level, message, values = self.status()
+        self._pub_diag.publish(build_diagnostic_array(
+            NODE_NAME, self._now(), level, message, values, self.rejections))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the brain node until interrupted; exit status (2 for a bad parameter)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    node: BrainNode | None = None
+    try:
+        try:
+            node = BrainNode()
+        except ConfigError as exc:
+            print(f"petcat_brain: bad parameter: {exc}", flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
