@@ -48,6 +48,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="ROS 2 parameters YAML for every node (see bringup/config/default.yaml)")
     p.add_argument("--log-dir", type=pathlib.Path, default=None,
                    help="write each node's output to LOG_DIR/<node>.log instead of the terminal")
+    p.add_argument("--video", type=pathlib.Path, default=None,
+                   help="film the run (offscreen, shadows off) into this MP4")
+    p.add_argument("--record", type=pathlib.Path, default=None,
+                   help="record every contract topic into this MCAP file")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     args = p.parse_args(argv)
     if args.duration < 0:
@@ -81,6 +85,19 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     return [s for s in specs if s not in missing]
 
 
+def observer_specs(args: argparse.Namespace) -> list[NodeSpec]:
+    """Recorder and camera: started first, stopped last, never respawned."""
+    py = sys.executable
+    specs = []
+    if args.record:
+        specs.append(NodeSpec("record", [py, "-m", "bringup.record", "--output",
+                                         str(args.record)], respawn=False))
+    if args.video:
+        specs.append(NodeSpec("video", [py, "-m", "bringup.video", "--output",
+                                        str(args.video)], respawn=False))
+    return specs
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     os.environ.setdefault("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID)
@@ -100,9 +117,13 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
-    supervisor = Supervisor(node_specs(args), log_dir=str(args.log_dir) if args.log_dir else None)
+    log_dir = str(args.log_dir) if args.log_dir else None
+    supervisor = Supervisor(node_specs(args), log_dir=log_dir)
+    # The camera may still be rendering queued frames when the run ends: give it time.
+    observers = Supervisor(observer_specs(args), log_dir=log_dir, sigint_grace=600.0)
     monitor = Monitor(live=not args.quiet)
     started = time.monotonic()
+    observers.start()
     supervisor.start()
     # Without /clock (no sim) durations count wall time; with a sim, simulated time, with a
     # wall-clock safety cap so a stalled graph cannot run forever.
@@ -125,9 +146,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         t0 = time.monotonic()
         codes = supervisor.stop()
-        monitor.close()
         print(f"[run_all] stopped {len(codes)} node(s) in {time.monotonic() - t0:.2f} s")
+        observers.stop()
+        monitor.close()
     print(monitor.summary(time.monotonic() - started, supervisor))
+    for path, what in ((args.video, "video"), (args.record, "recording")):
+        if path:
+            print(f"{what}: {path}" + ("" if path.exists() else " (not written: see its log)"))
     return exit_code
 
 
