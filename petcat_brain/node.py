@@ -9,6 +9,9 @@ clock, so a brain waiting for /clock still reports). While /petcat/active_skill 
 
 Subscribes /odom, /imu/data (optional), /petcat/play_target, /petcat/active_skill and
 /petcat/entities. Bad messages are counted on /diagnostics, logged (throttled) and ignored.
+/odom and /imu/data arrive at up to 250 Hz but matter only at a decision, so they are taken
+serialized (no per-message deserialisation, about half the CPU) and decoded when the brain
+decides; a bad one is counted then.
 
     python -m petcat_brain --ros-args -p seed:=3 -p decision_period:=2.0
     ros2 param set /brain forced_mode PLAYING     # '' frees the attractor again
@@ -43,6 +46,7 @@ from rclpy.exceptions import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float32MultiArray, String, UInt8
 from visualization_msgs.msg import MarkerArray
@@ -62,6 +66,8 @@ NODE_NAME = "brain"
 GET_UP = "get_up"
 #: A play target not heard from for this long (node clock) is no longer seen.
 PLAY_TARGET_TIMEOUT_S = 1.0
+#: Odometry / IMU older than this (node clock) is not used: the brain waits for fresh data.
+STATE_TIMEOUT_S = 2.0
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Sampled periods and decision times kept for inspection (tests, dashboards).
 HISTORY = 1000
@@ -177,7 +183,11 @@ class BrainNode(Node):
         self.get_logger().info(f"policy: {policy.name}")
 
         self._base: BaseSample | None = None
+        self._base_at = -math.inf
+        self._odom_raw: bytes | None = None
         self._imu_fallen = False
+        self._imu_at = -math.inf
+        self._imu_raw: bytes | None = None
         self._play_target: np.ndarray | None = None
         self._play_target_at = -math.inf
         self._active_skill: str | None = None
@@ -190,8 +200,8 @@ class BrainNode(Node):
         self._pub_mood = self.create_publisher(Float32MultiArray, topics.MOOD, qos.DEFAULT)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DEFAULT)
 
-        self._subscribe(Odometry, topics.ODOM, qos.SENSOR, self._on_odom)
-        self._subscribe(Imu, topics.IMU, qos.SENSOR, self._on_imu)
+        self.create_subscription(Odometry, topics.ODOM, self._on_odom_raw, qos.SENSOR, raw=True)
+        self.create_subscription(Imu, topics.IMU, self._on_imu_raw, qos.SENSOR, raw=True)
         self._subscribe(PointStamped, topics.PLAY_TARGET, qos.SENSOR, self._on_play_target)
         self._subscribe(String, topics.ACTIVE_SKILL, qos.LATCHED, self._on_active_skill)
         self._subscribe(MarkerArray, topics.ENTITIES, qos.LATCHED, self._on_entities)
@@ -307,14 +317,15 @@ class BrainNode(Node):
     def decide(self) -> Decision | None:
         """One decision, published; None (nothing published) while waiting."""
         now = self._advance()
-        if self._active_skill == GET_UP or self._imu_fallen:
+        self._decode_latest_state(now)
+        if self._active_skill == GET_UP or self.fallen(now):
             self.counts["skipped_get_up"] += 1
             return None
-        if self._base is None:
+        if not self.odometry_fresh(now):
             self.counts["waiting_for_odom"] += 1
             self.get_logger().warning(
-                f"no valid {topics.ODOM} yet: not deciding (is the sim or robot driver "
-                "running, on this ROS_DOMAIN_ID?)", throttle_duration_sec=5.0)
+                f"no valid {topics.ODOM} in the last {STATE_TIMEOUT_S} s: not deciding (is the "
+                "sim or robot driver running, on this ROS_DOMAIN_ID?)", throttle_duration_sec=5.0)
             return None
         since = self._skill_since if self._skill_since is not None else self._started_at
         seen = now - self._play_target_at <= PLAY_TARGET_TIMEOUT_S
@@ -364,12 +375,48 @@ class BrainNode(Node):
         if self.rejections.record_error(topic, exc, time.monotonic()):
             self.get_logger().warning(self.rejections.log_line(topic, exc.reason))
 
-    def _on_odom(self, msg: Odometry) -> None:
-        _, self._base = codec.decode_odometry(msg)
+    def _on_odom_raw(self, data: bytes) -> None:
+        self._odom_raw = data
 
-    def _on_imu(self, msg: Imu) -> None:
-        _, sample = codec.decode_imu(msg)
-        self._imu_fallen = bool(gravity_in_body(sample.orientation)[2] > FALLEN_GRAVITY_Z)
+    def _on_imu_raw(self, data: bytes) -> None:
+        self._imu_raw = data
+
+    def _decode_latest_state(self, now: float) -> None:
+        """Decode the newest /odom and /imu/data received since the last decision."""
+        if self._odom_raw is not None:
+            msg = self._deserialize(self._odom_raw, Odometry, topics.ODOM)
+            self._odom_raw = None
+            if msg is not None:
+                try:
+                    _, self._base = codec.decode_odometry(msg)
+                    self._base_at = now
+                except ContractError as exc:
+                    self._reject(topics.ODOM, exc)
+        if self._imu_raw is not None:
+            msg = self._deserialize(self._imu_raw, Imu, topics.IMU)
+            self._imu_raw = None
+            if msg is not None:
+                try:
+                    _, sample = codec.decode_imu(msg)
+                    gravity_z = gravity_in_body(sample.orientation)[2]
+                    self._imu_fallen, self._imu_at = bool(gravity_z > FALLEN_GRAVITY_Z), now
+                except ContractError as exc:
+                    self._reject(topics.IMU, exc)
+
+    def _deserialize(self, data: bytes, msg_type: type, topic: str) -> object | None:
+        try:
+            return deserialize_message(data, msg_type)
+        except Exception as exc:  # noqa: BLE001 - any undecodable payload is just bad input
+            self._reject(topic, ContractError(f"undecodable {msg_type.__name__}: {exc}"))
+            return None
+
+    def odometry_fresh(self, now: float) -> bool:
+        return self._base is not None and now - self._base_at <= STATE_TIMEOUT_S
+
+    def fallen(self, now: float) -> bool:
+        """The IMU (when there is one) says the trunk is fallen; the executor's get_up is
+        the primary signal, this guards the gap before it reports."""
+        return self._imu_fallen and now - self._imu_at <= STATE_TIMEOUT_S
 
     def _on_play_target(self, msg: PointStamped) -> None:
         _, xyz = codec.decode_point(msg, "play target")
@@ -405,9 +452,11 @@ class BrainNode(Node):
                                                      strict=True)},
             **dict(sorted(self.counts.items())),
         }
-        if self._base is None:
+        now = self._now()
+        self._decode_latest_state(now)
+        if not self.odometry_fresh(now):
             return Level.WARN, f"waiting for {topics.ODOM}", values
-        if self._active_skill == GET_UP or self._imu_fallen:
+        if self._active_skill == GET_UP or self.fallen(now):
             return Level.OK, "waiting: get_up", values
         if self.policy_warning:
             return Level.WARN, "deciding with a uniform-random policy (no trained brain)", values
@@ -421,7 +470,9 @@ class BrainNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the brain node until interrupted; exit status (2 for a bad parameter)."""
-    from rclpy.executors import SingleThreadedExecutor
+    # Measured here: 0.2 core with EventsExecutor at 250 Hz robot state vs 0.5 with
+    # SingleThreadedExecutor (DESIGN.md section 6).
+    from rclpy.experimental import EventsExecutor
 
     rclpy.init(args=args)
     node: BrainNode | None = None
@@ -431,7 +482,7 @@ def main(args: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"petcat_brain: bad parameter: {exc}", flush=True)
             return 2
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

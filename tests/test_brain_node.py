@@ -140,14 +140,17 @@ def test_200_decision_periods_are_uniform_on_1_5_to_4_s_in_sim_time(make_harness
 
     # discovery: repeat the first clock sample until the brain's clock has it
     h.spin_until(brain_follows, 10.0, "the brain to follow /clock", tick=publish_clock)
-    h.pub_odom.publish(odom_message())
-    h.spin_until(lambda: brain._base is not None, 5.0, "the brain to hear /odom",
+    h.spin_until(lambda: brain._odom_raw is not None, 5.0, "the brain to hear /odom",
                  tick=lambda: h.pub_odom.publish(odom_message()))
     needed = 201
     deadline = time.monotonic() + 120.0
+    step = 0
     while len(brain.decision_times) < needed:
         assert time.monotonic() < deadline, f"only {len(brain.decision_times)} decisions"
         sim_time[0] += CLOCK_STEP
+        step += 1
+        if step % 5 == 0:  # odometry at 2 Hz of sim time keeps the brain's state fresh
+            h.pub_odom.publish(odom_message())
         publish_clock()
         h.spin_until(brain_follows, 5.0, f"sim time {sim_time[0]:.2f}", tick=None)
         h.executor.spin_once(timeout_sec=0)  # run the decision timer if it is due
