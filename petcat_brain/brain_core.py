@@ -175,10 +175,11 @@ class BrainCore:
         self._time = float(now)
         if self.attractor is None:
             return []
-        changes = [self.attractor.start(now, self.mood.mode_drive(), self.config.initial_mode)]
+        # A mode forced from the start is also the initial mode (no spurious first change).
+        initial = self._forced or self.config.initial_mode
+        changes = [self.attractor.start(now, self.mood.mode_drive(), initial)]
         if self._forced is not None:
-            forced = self.attractor.force(self._forced, now)
-            changes += [forced] if forced else []
+            self.attractor.force(self._forced, now)
         return changes
 
     def advance(self, now: float) -> list[ModeChange]:

@@ -239,19 +239,32 @@ class BrainNode(Node):
                                   f"{spec.default!r}): {exc}") from None
             except (InvalidParameterValueException, ParameterException) as exc:
                 raise ConfigError(f"parameter {spec.name}: {exc} ({spec.doc})") from None
-        for name, check in self._checks().items():
+        attractor = bool(values["attractor_enabled"])
+        for name, check in self._checks(attractor).items():
             try:
                 check(values[name])
             except ValueError as exc:
                 raise ConfigError(str(exc)) from None
         return values
 
-    @staticmethod
-    def _checks() -> dict[str, Callable[[object], object]]:
+    def _checks(self, attractor_enabled: bool | None = None
+                ) -> dict[str, Callable[[object], object]]:
+        if attractor_enabled is None:
+            attractor_enabled = self.core.attractor is not None
+
+        def mode_check(name: str) -> Callable[[object], object]:
+            def check(value: object) -> Mode | None:
+                mode = parse_mode_parameter(name, value)
+                if mode is not None and not attractor_enabled:
+                    raise ValueError(f"{name}={value!r}: attractor_enabled is false, so there "
+                                     "are no modes; restart with attractor_enabled:=true")
+                return mode
+            return check
+
         return {
             "decision_period": parse_decision_period,
-            "forced_mode": lambda v: parse_mode_parameter("forced_mode", v),
-            "initial_mode": lambda v: parse_mode_parameter("initial_mode", v),
+            "forced_mode": mode_check("forced_mode"),
+            "initial_mode": mode_check("initial_mode"),
             "policy": check_policy_kind,
         }
 

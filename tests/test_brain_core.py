@@ -253,6 +253,12 @@ def test_checks_resample_once_held_8_s_and_stay_with_the_softmax_probability():
     assert stays / (stays + changes) == pytest.approx(1 / 6, abs=0.03)
 
 
+def test_a_mode_forced_from_the_start_is_the_initial_mode():
+    core = BrainCore(BrainConfig(seed=2, initial_mode=Mode.RESTING, forced_mode=Mode.PLAYING))
+    core.advance(0.0)
+    assert [(c.mode, c.reason) for c in core.attractor.history] == [(Mode.PLAYING, "initial")]
+
+
 def test_forced_mode_pins_the_attractor_and_release_frees_it():
     core = BrainCore(BrainConfig(seed=2, initial_mode=Mode.RESTING))
     core.advance(0.0)

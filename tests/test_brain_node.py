@@ -272,8 +272,14 @@ def test_bad_messages_are_counted_and_ignored(make_harness):
     h.spin_until(lambda: h.brain.counts["decisions"] >= 2, 5.0, "decisions", tick=tick)
 
 
-def test_a_bad_startup_parameter_is_a_config_error(ros_context):
-    with pytest.raises(ConfigError, match="valid modes"):
+@pytest.mark.parametrize("params, match", [
+    ({"initial_mode": "NAPPING"}, "valid modes"),
+    ({"decision_period": "0.001"}, "outside"),
+    ({"forced_mode": "PLAYING", "attractor_enabled": False}, "attractor_enabled is false"),
+    ({"policy": "smart"}, "not one of"),
+])
+def test_a_bad_startup_parameter_is_a_config_error(ros_context, params, match):
+    with pytest.raises(ConfigError, match=match):
         BrainNode(context=ros_context,
-                  parameter_overrides=[Parameter("initial_mode", value="NAPPING")])
+                  parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
