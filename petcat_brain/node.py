@@ -58,6 +58,7 @@ from petcat_msgs_py import codec, qos, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.entities import decode_entities
 from petcat_msgs_py.errors import ContractError, UnknownIdError
+from petcat_msgs_py.manifest import ModelIntegrityError
 from petcat_msgs_py.types import ACTIVE_SKILLS, MOOD_LABELS, BaseSample, Mode, Mood
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
 from petcat_skills.fall import FALLEN_GRAVITY_Z
@@ -494,6 +495,9 @@ def main(args: list[str] | None = None) -> int:
             node = BrainNode()
         except ConfigError as exc:
             print(f"petcat_brain: bad parameter: {exc}", flush=True)
+            return 2
+        except ModelIntegrityError as exc:  # policy:=trained without a verified model
+            print(f"petcat_brain: {exc}", flush=True)
             return 2
         executor = EventsExecutor()
         executor.add_node(node)

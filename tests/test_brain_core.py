@@ -459,3 +459,27 @@ def test_policy_falls_back_to_random_with_a_warning_without_a_verified_model(tmp
     (tmp_path / "brain.zip").write_bytes(b"tampered")
     policy, warning = load_policy("auto", models_dir=tmp_path)
     assert isinstance(policy, RandomPolicy) and "tampered" in warning
+
+
+def test_a_verified_sb3_model_is_loaded_and_acts_on_the_brain_observation(tmp_path):
+    gym = pytest.importorskip("gymnasium")
+    from stable_baselines3 import PPO
+
+    class Spaces(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        action_space = gym.spaces.Discrete(len(SkillId))
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros(OBS_DIM, np.float32), {}
+
+        def step(self, action):
+            return np.zeros(OBS_DIM, np.float32), 0.0, True, False, {}
+
+    PPO("MlpPolicy", Spaces(), n_steps=64, batch_size=64, device="cpu").save(
+        tmp_path / "brain.zip")
+    manifest.record("brain.zip", {"command": "test"}, models_dir=tmp_path)
+    policy, warning = load_policy("auto", seed=0, models_dir=tmp_path)
+    assert warning is None and policy.name == "PPO brain.zip"
+    core = BrainCore(BrainConfig(seed=0), policy=policy)
+    d = core.decide(ObservationInputs(base_at(), 1.0, None), 0.0)
+    assert d.proposed in set(SkillId)
