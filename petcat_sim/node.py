@@ -185,6 +185,12 @@ class SimNode(Node):
                                   f"{name}:={default!r}): {exc}") from None
             except (InvalidParameterValueException, ParameterException) as exc:
                 raise ConfigError(f"parameter {name}: {exc} ({doc})") from None
+        # A warning, not an error: a params file shared by all nodes (/**) may hold others'.
+        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._parameters))
+        if unknown:
+            self.get_logger().warning(
+                f"ignoring unknown parameters {unknown} (typo?); the sim declares "
+                f"{sorted(values)} (see petcat_sim.runner.SimConfig)")
         return SimConfig.from_values(values)
 
     # ------------------------------------------------------------------ lifecycle
@@ -224,8 +230,13 @@ class SimNode(Node):
         if self._stop.is_set() or self.runner.viewer_closed:
             return True
         duration = self.config.duration
-        return (duration > 0.0 and self._started_at is not None
-                and time.monotonic() - self._started_at >= duration)
+        if duration <= 0.0 or self._started_at is None:
+            return False
+        if self.runner.sim_elapsed >= duration:
+            return True
+        # Lockstep time only moves on commands: without a controller, give up after as long
+        # in wall time, so a forgotten lockstep sim does not run forever.
+        return self.runner.lockstep and self.runner.wall_since_command >= duration
 
     # ------------------------------------------------------------------ SimSink
     def publish_state(self, state: RobotState) -> None:
@@ -283,8 +294,12 @@ def _open_viewer(node: SimNode) -> object:
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise ConfigError("viewer:=true needs a display, but DISPLAY is unset; run headless "
                           "(the default) or grab frames with petcat_sim.render.FrameGrabber")
+    import glfw
     import mujoco.viewer
 
+    if not glfw.init():  # else the viewer prints an error and exits the whole process
+        raise ConfigError(f"viewer:=true, but no window can be opened on display "
+                          f"{os.environ.get('DISPLAY')!r}; check DISPLAY or run headless")
     core = node.runner.core
     return mujoco.viewer.launch_passive(core.model, core.data)
 

@@ -89,7 +89,8 @@ class SimConfig:
                         choices=SCENES)
     initial_pose: str = _param("home", "home (standing), belly (lying) or fallen (random, "
                                "seeded)", choices=INITIAL_POSES)
-    duration: float = _param(0.0, "stop after this many wall seconds; 0 runs until "
+    duration: float = _param(0.0, "stop after this many seconds of sim time (lockstep: also "
+                             "after as many wall seconds without a command); 0 runs until "
                              "interrupted", low=0.0, high=1e7)
     viewer: bool = _param(False, "open MuJoCo's passive viewer (needs a display)")
 
@@ -203,15 +204,32 @@ class SimRunner:
         self._rtf_recent = 0.0
         self._viewer = None
         self._last_viewer_sync = -math.inf
+        self._sim_start: float | None = None
+        self._sim_before_reset = 0.0
+        self._last_command_wall = self._clock()
 
     @property
     def lockstep(self) -> bool:
         return self.config.clock_mode == "lockstep"
 
+    @property
+    def sim_elapsed(self) -> float:
+        """Sim seconds run since start, summed over resets (fallen-pose settling excluded)."""
+        if self._sim_start is None:
+            return 0.0
+        return self._sim_before_reset + self.core.time - self._sim_start
+
+    @property
+    def wall_since_command(self) -> float:
+        """Wall seconds since the last valid command (or since the first reset)."""
+        return self._clock() - self._last_command_wall
+
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> RobotState:
         """Reset the robot to ``initial_pose`` and publish entities and the new state."""
         with self.lock:
+            if self._sim_start is not None:  # the core's clock restarts at a reset
+                self._sim_before_reset += self.core.time - self._sim_start
             pose = self.config.initial_pose
             if pose == "fallen":
                 self.core.reset_fallen(self.rng)
@@ -219,10 +237,13 @@ class SimRunner:
                 self.core.reset(pose)
             self.resets += 1
             t = self.core.time
+            if self._sim_start is None:
+                self._last_command_wall = self._clock()
+            self._sim_start = t
             self._state_schedule.restart(t)
             self._play_schedule.restart(t)
             self._window = _RateWindow(self._clock(), t)
-            state, ball = self._due_outputs(force_state=True)
+            state, ball = self._due_outputs()  # both schedules fire at a restart
         self.sink.publish_entities(t)
         self._publish(state, ball)
         return state
@@ -297,6 +318,7 @@ class SimRunner:
             self.core.apply_command(cmd)
             self.commands_accepted += 1
             self.last_command_at = self.core.time
+            self._last_command_wall = self._clock()
             if not self.lockstep:
                 return None
             self.core.step(robot.SUBSTEPS)

@@ -407,9 +407,10 @@ class TestLockstep:
         start = latest(topics.JOINT_STATES)
         period_ns = round(robot.CONTROL_DT * 1e9)
         for i in range(1, 11):
+            previous = start + (i - 1) * period_ns
             probe.send()
-            probe.spin_until(lambda: latest(topics.JOINT_STATES) > start + (i - 1) * period_ns
-                             and latest(topics.CLOCK) > start + (i - 1) * period_ns,
+            probe.spin_until(lambda previous=previous: latest(topics.JOINT_STATES) > previous
+                             and latest(topics.CLOCK) > previous,
                              5.0, f"the state after command {i}")
             assert latest(topics.JOINT_STATES) == start + i * period_ns
             assert latest(topics.CLOCK) == start + i * period_ns
@@ -445,3 +446,14 @@ def test_bad_parameters_exit_with_a_clear_error(param, needle):
     )
     assert out.returncode == 2, out.stdout + out.stderr
     assert "bad parameter" in out.stdout and needle in out.stdout, out.stdout + out.stderr
+
+
+def test_run_sim_script_runs_for_its_duration_and_exits_0():
+    started = time.monotonic()
+    out = subprocess.run(
+        [sys.executable, str(REPO / "bringup" / "run_sim.py"), "--duration", "1"],
+        cwd=REPO.parent, capture_output=True, text=True, timeout=60,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "realtime sim of scene 'living_room' started" in out.stdout + out.stderr
+    assert time.monotonic() - started >= 1.0
