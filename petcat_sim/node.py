@@ -40,6 +40,7 @@ from rclpy.exceptions import (
 )
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
@@ -149,6 +150,11 @@ class SimNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        if self.get_parameter("use_sim_time").value:
+            # The sim is the clock: its own timers (diagnostics, lockstep idle republish) must
+            # run on wall time, or a lockstep sim waiting for its first command never ticks.
+            self.get_logger().warning("use_sim_time:=true ignored: the sim publishes /clock")
+            self.set_parameters([Parameter("use_sim_time", value=False)])
         self.config = self._declare_parameters()
         self._messages = StateMessages()
         self._play = PointStamped()

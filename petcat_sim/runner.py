@@ -46,7 +46,8 @@ SCENES = ("living_room", "flat")
 INITIAL_POSES = ("home", "belly", "fallen")
 
 #: Wall-time lag after which realtime pacing gives up catching up (and counts an overrun).
-MAX_LAG = 0.1
+#: Shorter stalls (a busy shared CPU) are made up by stepping without sleeping.
+MAX_LAG = 0.25
 #: Lockstep: republish the current state this often (wall s) while no command arrives.
 LOCKSTEP_IDLE_REPUBLISH = 0.2
 #: Realtime factor below this fraction of the target is reported as WARN.

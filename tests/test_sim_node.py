@@ -427,6 +427,33 @@ class TestLockstep:
         assert report.values["watchdog_engaged"] == "false"  # sim time moves only on commands
 
 
+    def test_reset_republishes_entities_and_restarts_the_state(self, lockstep_sim,
+                                                                probe_factory):
+        from std_srvs.srv import Trigger
+
+        probe = probe_factory(lockstep_sim)
+        probe.subscribe(topics.JOINT_STATES, JointState)
+        probe.subscribe(topics.ENTITIES, MarkerArray)
+        _wait_for_sim(probe)
+        probe.spin_until(lambda: probe.received[topics.ENTITIES], 5.0, "latched entities")
+        for _ in range(3):
+            probe.send()
+            probe.spin_for(0.05)
+        client = probe.node.create_client(Trigger, "/petcat_sim/reset")
+        probe.spin_until(client.service_is_ready, 10.0, "the ~/reset service")
+        future = client.call_async(Trigger.Request())
+        probe.spin_until(future.done, 10.0, "the reset reply")
+        assert future.result().success, future.result().message
+        probe.spin_until(lambda: len(probe.received[topics.ENTITIES]) >= 2, 5.0,
+                         "entities again after the reset")
+        assert len(decode_entities(probe.received[topics.ENTITIES][-1][1])) == len(
+            scene.ENTITIES)
+        probe.spin_until(lambda: _stamp_ns(probe.received[topics.JOINT_STATES][-1][1]) == 0,
+                         5.0, "the state at t=0 after the reset")
+        q = np.array(probe.received[topics.JOINT_STATES][-1][1].position)
+        np.testing.assert_allclose(q, robot.HOME_POSE, atol=1e-6)
+
+
 # --------------------------------------------------------------------------- parameters
 
 
