@@ -157,6 +157,7 @@ class SimNode(Node):
             self.set_parameters([Parameter("use_sim_time", value=False)])
         self.config = self._declare_parameters()
         self._messages = StateMessages()
+        self._publish_lock = threading.Lock()
         self._play = PointStamped()
         self._play.header.frame_id = topics.ODOM_FRAME
         self._pub_joint = self.create_publisher(JointState, topics.JOINT_STATES, qos.SENSOR)
@@ -167,7 +168,7 @@ class SimNode(Node):
         self._pub_entities = self.create_publisher(MarkerArray, topics.ENTITIES, qos.LATCHED)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.DEFAULT)
-        self.runner = SimRunner(self.config, sink=self)
+        self.runner = SimRunner(self.config, sink=self, log=self.get_logger().warning)
         self.create_subscription(Float64MultiArray, topics.MOTOR_COMMAND, self._on_command,
                                  qos.COMMAND)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -211,11 +212,14 @@ class SimNode(Node):
             self._thread = threading.Thread(target=self._physics_thread, name="physics",
                                             daemon=True)
             self._thread.start()
-        self.get_logger().info(
-            f"{self.config.clock_mode} sim of scene {self.config.scene!r} started "
-            f"(state {self.config.state_rate_hz:g} Hz, real-time factor "
-            f"{self.config.real_time_factor:g}, initial pose {self.config.initial_pose})"
-        )
+        c = self.config
+        if self.runner.lockstep:
+            timing = (f"one {robot.CONTROL_DT * 1e3:.0f} ms control period per "
+                      f"{topics.MOTOR_COMMAND}; state republished while idle")
+        else:
+            timing = f"state {c.state_rate_hz:g} Hz, real-time factor {c.real_time_factor:g}"
+        self.get_logger().info(f"{c.clock_mode} sim of scene {c.scene!r} started ({timing}, "
+                               f"initial pose {c.initial_pose})")
 
     def _physics_thread(self) -> None:
         try:
@@ -245,20 +249,24 @@ class SimNode(Node):
         return self.runner.lockstep and self.runner.wall_since_command >= duration
 
     # ------------------------------------------------------------------ SimSink
+    # The physics thread publishes, and so does a reset from the service callback: the
+    # reused messages are filled and sent under one lock so neither sees the other's half.
     def publish_state(self, state: RobotState) -> None:
-        m = self._messages
-        m.fill(state)
-        self._pub_joint.publish(m.joint)
-        self._pub_imu.publish(m.imu)
-        self._pub_odom.publish(m.odom)
-        self._pub_clock.publish(m.clock)
+        with self._publish_lock:
+            m = self._messages
+            m.fill(state)
+            self._pub_joint.publish(m.joint)
+            self._pub_imu.publish(m.imu)
+            self._pub_odom.publish(m.odom)
+            self._pub_clock.publish(m.clock)
 
     def publish_play_target(self, position: np.ndarray, stamp: float) -> None:
-        msg = self._play
-        msg.header.stamp.sec, msg.header.stamp.nanosec = _split_stamp(stamp)
-        p = msg.point
-        p.x, p.y, p.z = position.tolist()
-        self._pub_play.publish(msg)
+        with self._publish_lock:
+            msg = self._play
+            msg.header.stamp.sec, msg.header.stamp.nanosec = _split_stamp(stamp)
+            p = msg.point
+            p.x, p.y, p.z = position.tolist()
+            self._pub_play.publish(msg)
 
     def publish_entities(self, stamp: float) -> None:
         entities = scene_mod.ENTITIES if self.config.scene == "living_room" else ()

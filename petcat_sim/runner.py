@@ -184,9 +184,12 @@ class SimRunner:
         sink: SimSink,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
+        log: Callable[[str], None] | None = None,
     ) -> None:
+        """``log`` receives one line per watchdog engage/release (the node's warning)."""
         self.config = config
         self.sink = sink
+        self._log = log
         self._clock = clock
         self._sleep = sleep
         self.lock = threading.Lock()
@@ -291,10 +294,16 @@ class SimRunner:
     def step_realtime(self) -> None:
         """One physics step and whatever publishing it makes due."""
         with self.lock:
+            was_damping = self.core.damping_engaged
             self.core.step(1)
+            tripped = self.core.damping_engaged and not was_damping
             state, ball = self._due_outputs()
             self._sync_viewer()
         self._publish(state, ball)
+        if tripped and self._log is not None:
+            self._log(f"watchdog: no valid {topics.MOTOR_COMMAND} for "
+                      f"{robot.WATCHDOG_TIMEOUT * 1e3:.0f} ms of sim time; damping (kp 0, kd "
+                      f"{robot.DAMPING_KD:g}) since t={self.core.watchdog.engaged_at:.3f} s")
 
     def run_realtime(self, stop: threading.Event) -> None:
         """Step physics paced to the wall clock until ``stop`` is set (thread body)."""
@@ -316,7 +325,10 @@ class SimRunner:
         """A validated command: realtime -> the motors run it from the next physics step;
         lockstep -> run it for one control period and publish the resulting state."""
         with self.lock:
+            released = self.core.damping_engaged
             self.core.apply_command(cmd)
+            if released and self._log is not None:
+                self._log(f"watchdog: released at t={self.core.time:.3f} s by a valid command")
             self.commands_accepted += 1
             self.last_command_at = self.core.time
             self._last_command_wall = self._clock()

@@ -31,7 +31,7 @@ class FakeClock:
 
 class RecordingSink:
     def __init__(self) -> None:
-        self.states, self.balls, self.entities = [], [], []
+        self.states, self.balls, self.entities, self.logs = [], [], [], []
 
     def publish_state(self, state):
         self.states.append(state)
@@ -45,7 +45,8 @@ class RecordingSink:
 
 def make(**config) -> tuple[SimRunner, RecordingSink, FakeClock]:
     sink, clock = RecordingSink(), FakeClock()
-    runner = SimRunner(SimConfig.from_values(config), sink, clock=clock, sleep=clock.sleep)
+    runner = SimRunner(SimConfig.from_values(config), sink, clock=clock, sleep=clock.sleep,
+                       log=sink.logs.append)
     runner.reset()
     return runner, sink, clock
 
@@ -111,7 +112,7 @@ def test_lockstep_advances_one_control_period_per_command():
 
 
 def test_watchdog_engages_100ms_after_the_last_command_and_releases():
-    runner, _, _ = make()
+    runner, sink, _ = make()
     runner.on_command(HOLD)
     t_cmd = runner.last_command_at
     steps = round(robot.WATCHDOG_TIMEOUT / robot.PHYSICS_DT)
@@ -123,9 +124,11 @@ def test_watchdog_engages_100ms_after_the_last_command_and_releases():
     level, message, values, _ = runner.status()
     assert level == Level.WARN and "watchdog" in message
     assert values["watchdog_engaged_at"] - t_cmd == pytest.approx(robot.WATCHDOG_TIMEOUT)
+    assert len(sink.logs) == 1 and "damping" in sink.logs[0] and "t=0.100" in sink.logs[0]
     runner.on_command(HOLD)
     assert not runner.core.damping_engaged
     assert runner.status()[2]["watchdog_engaged"] is False
+    assert len(sink.logs) == 2 and "released" in sink.logs[1]
 
 
 def test_rejections_are_counted_and_throttled():
