@@ -180,6 +180,27 @@ class SkillExecutorCore:
         self.state = state
         self._state_at = float(now)
 
+    def diagnostics(self) -> dict[str, str]:
+        """Key/values for a /diagnostics status (the node adds level and message)."""
+        st = self.stats
+        values = {
+            "active_skill": self.active_name,
+            "requested_skill": self.requested.skill_name,
+            "mode": self.mode.value,
+            "ticks": str(st.ticks),
+            "switches": str(st.switches),
+            "falls_detected": str(st.falls_detected),
+            "recoveries": str(st.recoveries),
+            "stale_state_ticks": str(st.stale_ticks),
+            "stale_state_episodes": str(st.stale_episodes),
+            "rejected_requests": str(st.rejected_requests),
+            "rejected_states": str(st.rejected_states),
+            "skill_failures": str(st.skill_failures),
+        }
+        for skill, why in st.policy_missing.items():
+            values[f"policy_missing.{skill}"] = why
+        return values
+
     # ------------------------------------------------------------------ helpers
     @property
     def active_name(self) -> str:
@@ -204,7 +225,10 @@ class SkillExecutorCore:
         name = POLICY_FILES[skill]
         try:
             policy = self._load(name)
-        except (manifest.ModelIntegrityError, PolicyFormatError) as exc:
+        except (manifest.ModelIntegrityError, PolicyFormatError, ValueError, TypeError,
+                OSError, RuntimeError) as exc:
+            # Integrity and format errors are the expected ones; anything else a broken
+            # file can raise while loading must not take the executor down either.
             self.stats.policy_missing[skill.skill_name] = str(exc)
             self._warnings.append(
                 f"policy not installed: {skill.skill_name} needs a verified models/{name} "

@@ -144,14 +144,23 @@ def eval_lie_belly(rig: Rig) -> dict:
 # ---------------------------------------------------------------------- stay
 def eval_stay(rig: Rig, start: str) -> dict:
     rig.stand()
-    if start == "crouched":
+    if start == "after get_up":
+        # The executor's own path to standing: get_up (tuck, stand) hands back to stay.
+        ex = rig.fresh_executor()
+        ex.recover()
+        for _ in range(GET_UP_LIMIT_TICKS):
+            _, active = rig.tick()
+            if active == "stay":
+                break
+        assert active == "stay", "get_up did not hand back to stay"
+    elif start == "crouched":
         rig.ramp_to(keyframes.CROUCH_POSE, 50, 50)
     elif start == "lying":
         ex = rig.fresh_executor()
         ex.request_skill(SkillId.LIE_BELLY)
         for _ in range(LIE_MAX_STEPS):
             rig.tick()
-    ex = rig.fresh_executor() if start != "lying" else rig.executor
+    ex = rig.executor if start in ("lying", "after get_up") else rig.fresh_executor()
     ex.request_skill(SkillId.STAY)
     q0 = rig.state.joints.position.copy()
     z0 = rig.state.base.position[2]
@@ -186,8 +195,11 @@ def eval_get_up_once(rig: Rig, rng: np.random.Generator) -> dict:
     ex = rig.fresh_executor()
     ex.recover()  # dispatch get_up now, also for belly-down tangles the tilt test lets pass
     standing_run, stood_at, handed_back_at, swings = 0, None, None, 0
+    peak_speed = 0.0  # largest |dq| / Go1 joint speed limit (the sim does not cap speed)
     for t in range(GET_UP_LIMIT_TICKS + STAND_HOLD_TICKS):
         s, active = rig.tick()
+        peak_speed = max(peak_speed, float(np.max(np.abs(s.joints.velocity)
+                                                  / robot.VELOCITY_LIMIT)))
         swings = max(swings, ex.get_up.righting_swings)
         if handed_back_at is None and t > 0 and active != "get_up":
             handed_back_at = t + 1
@@ -201,6 +213,7 @@ def eval_get_up_once(rig: Rig, rng: np.random.Generator) -> dict:
         "time_to_stand_s": None if stood_at is None else stood_at * robot.CONTROL_DT,
         "handed_back_s": None if handed_back_at is None else handed_back_at * robot.CONTROL_DT,
         "righting_swings": swings,
+        "peak_joint_speed_ratio": round(peak_speed, 3),
         "initial_posture": posture(g0),
         "initial_gravity": [round(float(v), 3) for v in g0],
         "initial_trunk_z": round(float(s0.base.position[2]), 3),
@@ -223,14 +236,17 @@ def eval_get_up(rig: Rig, n: int, seed: int) -> dict:
         sel = [r for r in runs if r["initial_posture"] == p]
         by_posture[p] = f"{sum(r['success'] for r in sel)}/{len(sel)}"
     rate = sum(r["success"] for r in runs) / max(n, 1)
+    speeds = np.array([r["peak_joint_speed_ratio"] for r in runs])
     return {
         "n": n,
         "seed": seed,
         "success_rate": rate,
-        "median_time_to_stand_s": float(np.median(times)) if times else None,
-        "p95_time_to_stand_s": float(np.percentile(times, 95)) if times else None,
+        "median_time_to_stand_s": round(float(np.median(times)), 3) if times else None,
+        "p95_time_to_stand_s": round(float(np.percentile(times, 95)), 3) if times else None,
         "max_time_to_stand_s": float(np.max(times)) if times else None,
         "by_initial_posture": by_posture,
+        "median_peak_joint_speed_ratio": float(np.median(speeds)),
+        "runs_over_joint_speed_limit": float(np.mean(speeds > 1.0)),
         "failures": [r for r in runs if not r["success"]],
         "passed": rate >= GET_UP_MIN_SUCCESS,
         "_runs": runs,
@@ -257,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{r['stable_until_step']}; z {r['final_trunk_z']:.3f} m", r["passed"]))
     if "stay" in wanted:
         report["stay"] = []
-        for start in ("standing", "crouched", "lying"):
+        for start in ("standing", "crouched", "lying", "after get_up"):
             r = eval_stay(rig, start)
             report["stay"].append(r)
             rows.append((f"stay from {start} (z {r['trunk_z']:.2f})",
@@ -274,6 +290,9 @@ def main(argv: list[str] | None = None) -> int:
                      f"{r['success_rate']:.1%}; median {r['median_time_to_stand_s']} s, "
                      f"p95 {r['p95_time_to_stand_s']} s; {r['by_initial_posture']}",
                      r["passed"]))
+        rows.append(("get_up joint speed (info)", "peak |dq| within Go1 limits",
+                     f"median peak {r['median_peak_joint_speed_ratio']:.2f} x limit; "
+                     f"{r['runs_over_joint_speed_limit']:.0%} of falls exceed it", True))
     report["wall_s"] = round(time.perf_counter() - t0, 1)
 
     w = [max(len(x[i]) for x in rows) for i in range(3)]

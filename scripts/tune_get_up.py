@@ -5,8 +5,11 @@ Each candidate runs the real executor + physics core on the same seeded random f
 (training seeds, disjoint from eval_skills.py's default seed 0) and is scored by
 
     cost = FAILURE_WEIGHT * failure_rate + mean time-to-stand (s, successes only)
+           + SPEED_WEIGHT * mean excess of the peak joint speed over the Go1's limit
 
 so one failure in a hundred weighs as much as FAILURE_WEIGHT / 100 s of mean time. The
+speed term matters: the physics clips torque but not joint speed, and an unpenalised search
+finds 2-tick "snap" swings that spin the thighs at 1.6x what a Go1 motor can (measured). The
 physics core runs far faster than real time with no policy in the loop (about 15 ms per
 fall), so a search of a few hundred candidates takes minutes on one core. The best
 candidate is re-checked on ``--check-n`` fresh falls and written, with the command line,
@@ -34,13 +37,14 @@ from petcat_skills import keyframes  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
 
 FAILURE_WEIGHT = 300.0
+SPEED_WEIGHT = 20.0
 
 #: (field of GetUpKeyframes, low, high, integer?)
 SEARCH_SPACE: tuple[tuple[str, float, float, bool], ...] = (
     ("right_hip", 0.4, 0.863, False),
-    ("right_thigh", 2.0, 4.4, False),
+    ("right_thigh", 2.0, 4.45, False),
     ("right_calf", -2.8, -0.9, False),
-    ("right_ramp_ticks", 2, 20, True),
+    ("right_ramp_ticks", 4, 20, True),
     ("right_hold_ticks", 5, 40, True),
     ("right_kp", 40.0, 100.0, False),
     ("fold_ramp_ticks", 4, 30, True),
@@ -97,8 +101,12 @@ def score(rig: Rig, frames: keyframes.GetUpKeyframes, n: int, seed: int) -> dict
     times = [r["time_to_stand_s"] for r in runs if r["success"]]
     fail = 1.0 - len(times) / n
     mean_t = float(np.mean(times)) if times else 8.0
+    speed = np.array([r["peak_joint_speed_ratio"] for r in runs])
+    excess = float(np.mean(np.maximum(speed - 1.0, 0.0)))
     return {
-        "cost": FAILURE_WEIGHT * fail + mean_t,
+        "cost": FAILURE_WEIGHT * fail + mean_t + SPEED_WEIGHT * excess,
+        "speed_excess": excess,
+        "over_speed_runs": float(np.mean(speed > 1.0)),
         "success_rate": 1.0 - fail,
         "mean_time_s": mean_t,
         "p95_time_s": float(np.percentile(times, 95)) if times else None,
