@@ -2,7 +2,7 @@
 """Benchmark the sim (not a test): physics core speed and the realtime node's cost.
 
 1. Physics core holding a stand (50 Hz hold command, 5 physics steps + one RobotState per
-   control period, the loop training envs run), pinned to one core: sim s per wall s,
+   control period, the loop training envs run), on one thread: sim s per wall s,
    median and best of ``--repeats`` (and per CPU second, which other load disturbs less).
    Target >= 100x real time.
 2. ``python -m petcat_sim`` in realtime mode publishing state at 250 Hz for ``--node-seconds``,
@@ -211,21 +211,17 @@ def main() -> int:
         "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
         "args": asdict(args),
     }
-    # Part 1 on one core, then give the affinity back for the node run.
-    affinity = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(affinity)})
-    try:
-        results["core"] = [bench_core(s, args.core_seconds, args.repeats)
-                           for s in ("living_room", "flat")]
-    finally:
-        os.sched_setaffinity(0, affinity)
+    # Part 1 runs on one thread (MuJoCo steps single-threaded). Not pinned to a CPU: on a
+    # shared machine a pin forbids the scheduler to move us off a core another job is using.
+    results["core"] = [bench_core(s, args.core_seconds, args.repeats)
+                       for s in ("living_room", "flat")]
     if not args.skip_node:
         results["node"] = bench_node(args.node_seconds, args.state_rate_hz)
     results["machine"]["load_average_after"] = os.getloadavg()
 
     rows = []
     for c in results["core"]:
-        rows.append((f"physics core, {c['scene']}, holding a stand (1 core)",
+        rows.append((f"physics core, {c['scene']}, holding a stand (1 thread)",
                      f"{c['realtime_multiple_median']:.0f}x (best "
                      f"{c['realtime_multiple_best']:.0f}x, "
                      f"{c['realtime_multiple_per_cpu_second']:.0f}x/CPU s)", ">= 100x",
