@@ -274,13 +274,22 @@ class SkillExecutorCore:
         before = self.active_name
         if self._stale:
             self._stale = False
-            self.active = None  # re-activate from where the robot is now
+            # Re-activate from where the robot is now; a recovery that was cut off resumes.
+            self._force_get_up = self._force_get_up or self.active is self.get_up
+            self.active = None
         self._select(state)
         try:
             cmd = self.active.step(state, self._context(now))
-        except ContractError as exc:
+        except (ContractError, RuntimeError, ValueError) as exc:
+            # A learned skill that fails (NaN action, torch error) is disabled until restart,
+            # so the request resolves to stay instead of failing again every tick.
             self.stats.skill_failures += 1
-            self._warnings.append(f"skill {self.active.name} failed ({exc}); switching to stay")
+            failed = self.active
+            for sid, skill in list(self._skills.items()):
+                if skill is failed and sid in POLICY_FILES:
+                    del self._skills[sid]
+                    self.stats.policy_missing[failed.name] = f"disabled after failure: {exc}"
+            self._warnings.append(f"skill {failed.name} failed ({exc}); switching to stay")
             self._switch(self.stay, state)
             cmd = self.stay.step(state, self._context(now))
         out = self.blender.apply(cmd)

@@ -153,7 +153,9 @@ def test_a_policy_that_emits_nan_is_replaced_by_stay(physics, empty_models):
     out = loop.tick()
     assert out.active_skill == "stay" and "non-finite" in out.warnings[0]
     assert np.all(np.isfinite(out.command.as_matrix()))
-    assert loop.ex.stats.skill_failures == 1
+    loop.run(5)  # the broken policy is disabled: no failing and re-trying every tick
+    assert all(o.active_skill == "stay" and not o.warnings for o in loop.outputs[-5:])
+    assert loop.ex.stats.skill_failures == 1 and "walk" in loop.ex.stats.policy_missing
 
 
 def test_fall_dispatches_get_up_and_control_returns_to_the_requested_skill(physics,
@@ -199,6 +201,18 @@ def test_stale_state_sends_damping_and_recovers(physics, empty_models):
     out = loop.tick()
     assert out.active_skill == "stay" and out.error is None and out.switched
     assert np.all(out.command.kp < 80.0)  # stiffness blends up from limp
+
+
+def test_a_recovery_cut_off_by_stale_state_resumes(physics, empty_models):
+    state = physics.reset_fallen(np.random.default_rng([7, 0]))  # belly-down, legs tangled
+    loop = Loop(physics, SkillExecutorCore(models_dir=empty_models), state)
+    loop.ex.recover()
+    loop.run(10)
+    assert loop.outputs[-1].active_skill == "get_up"
+    for _ in range(8):
+        loop.tick(send_state=False)
+    assert loop.outputs[-1].active_skill == "damping"
+    assert loop.tick().active_skill == "get_up"
 
 
 def test_no_state_yet_means_damping():
