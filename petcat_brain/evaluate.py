@@ -1,0 +1,116 @@
+"""Mean episode reward of brain policies in the brain env, on common seeds.
+
+Each policy plays the same episodes (same spawn, ball rolls, mood path and mode sequence
+seeds) through the same masks, and every episode scores its reward with the same frozen
+curiosity model (the ICM as training left it), so the comparison is paired and the reward
+function does not drift while it is measured.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass, replace
+
+import numpy as np
+import torch
+
+from petcat_brain.brain_core import BrainPolicy
+from petcat_brain.env import BrainEnv, BrainEnvConfig
+from petcat_msgs_py import manifest
+
+ICM_MODEL = "brain_icm.pt"
+TERMS = ("reward", "curiosity", "comfort", "play", "hold")
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    reward: float
+    """sum of the step rewards"""
+    steps: int
+    terms: dict[str, float]
+    """per-step means of the reward streams"""
+    outcomes: dict[str, int]
+
+
+def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int) -> EpisodeResult:
+    obs, _ = env.reset(seed=seed)
+    env.outcomes.clear()
+    total, steps, done = 0.0, 0, False
+    info: dict = {}
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        total += reward
+        steps += 1
+        done = terminated or truncated
+    terms = dict(info.get("episode_terms", {}))
+    return EpisodeResult(seed=seed, reward=total, steps=steps, terms=terms,
+                         outcomes=dict(env.outcomes))
+
+
+def evaluate(policies: dict[str, BrainPolicy], seeds: list[int], config: BrainEnvConfig,
+             icm_state: dict | None) -> dict[str, list[EpisodeResult]]:
+    """Every policy on every seed, one env per policy with the same frozen ICM."""
+    results: dict[str, list[EpisodeResult]] = {}
+    for name, policy in policies.items():
+        env = BrainEnv(replace(config, icm_learning=False))
+        if icm_state is not None:
+            env.load_icm_state(icm_state)
+        results[name] = [run_episode(env, policy, s) for s in seeds]
+    return results
+
+
+def summarize(results: dict[str, list[EpisodeResult]]) -> dict[str, dict]:
+    """Mean and standard error of the episode reward and of each stream, per policy; and the
+    paired difference of every policy to the first one."""
+    out: dict[str, dict] = {}
+    names = list(results)
+    base = np.array([r.reward for r in results[names[0]]])
+    for name in names:
+        rs = results[name]
+        rewards = np.array([r.reward for r in rs])
+        entry = {
+            "episodes": len(rs),
+            "steps_per_episode": float(np.mean([r.steps for r in rs])),
+            "mean_episode_reward": float(rewards.mean()),
+            "sem_episode_reward": float(rewards.std(ddof=1) / np.sqrt(len(rs)))
+            if len(rs) > 1 else 0.0,
+            "per_step_means": {t: float(np.mean([r.terms.get(t, np.nan) for r in rs]))
+                               for t in TERMS},
+        }
+        if name != names[0]:
+            diff = rewards - base
+            entry[f"paired_diff_vs_{names[0]}"] = {
+                "mean": float(diff.mean()),
+                "sem": float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0,
+                "episodes_better": int(np.sum(diff > 0)),
+            }
+        out[name] = entry
+    return out
+
+
+def format_table(summary: dict[str, dict]) -> str:
+    head = (f"{'policy':<22} {'episodes':>8} {'ep reward':>16} {'curiosity':>10} "
+            f"{'comfort':>8} {'play':>8} {'hold':>7}")
+    lines = [head, "-" * len(head)]
+    for name, s in summary.items():
+        m = s["per_step_means"]
+        lines.append(
+            f"{name:<22} {s['episodes']:>8} "
+            f"{s['mean_episode_reward']:>9.3f} +- {s['sem_episode_reward']:<4.3f} "
+            f"{m['curiosity']:>10.4f} {m['comfort']:>8.4f} {m['play']:>8.4f} {m['hold']:>7.4f}")
+        for key, d in s.items():
+            if key.startswith("paired_diff"):
+                lines.append(f"  {key}: {d['mean']:+.3f} +- {d['sem']:.3f} "
+                             f"({d['episodes_better']}/{s['episodes']} episodes better)")
+    return "\n".join(lines)
+
+
+def save_icm(state: dict, path: pathlib.Path) -> None:
+    torch.save({"model": state["model"]}, path)
+
+
+def load_icm(models_dir: pathlib.Path = manifest.MODELS_DIR) -> dict:
+    """The committed curiosity model, sha256-checked (weights only, no code is unpickled)."""
+    path = manifest.verified_path(ICM_MODEL, models_dir)
+    return torch.load(path, map_location="cpu", weights_only=True)

@@ -1,0 +1,374 @@
+"""Train the brain: SB3 PPO on CPU in the brain env (physics + skills + mood + attractor).
+
+    python scripts/train_brain.py                       # from scratch -> models/brain.zip
+    python scripts/train_brain.py --resume              # continue runs/brain from its checkpoint
+    python scripts/train_brain.py --smoke               # seconds: the whole pipeline, tiny
+
+Hyperparameters are the paper's (appendix B): lr 3e-4, entropy 0.05, clip 0.2, gamma 0.99,
+GAE lambda 0.95, n_steps 64, batch 64, n_epochs 2. One env step is one brain decision (1.5-4 s
+of simulated physics), which is why the step budget is far below a locomotion task's; the
+chosen budget and its measurement are written into the manifest entry.
+
+Outputs in ``run_dir``: ``episodes.csv`` (every finished episode), ``ppo.csv`` (PPO losses
+per update), ``checkpoints/`` (model + ICM + progress, resumable), ``learning_curve.png``,
+``eval.json`` (trained vs uniform-random on common seeds). Unless ``--no-install``, the model
+and its frozen ICM are copied to ``models/`` and recorded in models/MANIFEST.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import pathlib
+import platform
+import shlex
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
+from petcat_brain.env import BrainEnv, BrainEnvConfig
+from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
+from petcat_msgs_py import manifest
+
+
+@dataclass
+class Args:
+    """Command line of train_brain.py (every field is a --flag)."""
+
+    total_timesteps: int = 24_576  # env steps (= brain decisions) in all; see README/manifest
+    n_envs: int = 1  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each)
+    seed: int = 0  # seed of PPO, the envs (env i: seed + i) and the ICMs
+    learning_rate: float = 3e-4  # paper appendix B
+    ent_coef: float = 0.05  # paper: keeps the brain from collapsing onto one skill
+    clip_range: float = 0.2
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    n_steps: int = 64  # rollout length per env between updates
+    batch_size: int = 64
+    n_epochs: int = 2
+    episode_decisions: int = 128  # decisions per episode (about 350 s of sim time)
+    checkpoint_every: int = 2048  # env steps between resumable checkpoints
+    run_dir: str = "runs/brain"  # logs, checkpoints, curve, eval
+    resume: bool = False  # continue from the newest checkpoint in run_dir
+    eval_episodes: int = 8  # episodes per policy in the trained-vs-random comparison
+    eval_seed: int = 100_000  # eval episode i uses seed eval_seed + i (never a training seed)
+    install: bool = True  # copy the model to models_dir and record it in the manifest
+    models_dir: str = str(manifest.MODELS_DIR)
+    torch_threads: int = 1  # the machine is shared; PPO on a 64x64 MLP needs no more
+    smoke: bool = False  # tiny run of the whole pipeline (CI); never installs into models/
+
+
+SMOKE = {"total_timesteps": 128, "episode_decisions": 24, "checkpoint_every": 64,
+         "eval_episodes": 2, "install": False}
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    for f in fields(Args):
+        flag = f"--{f.name.replace('_', '-')}"
+        if isinstance(f.default, bool):
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+        else:
+            p.add_argument(flag, type=type(f.default), default=None)
+    given = {k: v for k, v in vars(p.parse_args(argv)).items() if v is not None}
+    if given.get("smoke"):
+        given = {**SMOKE, "run_dir": "runs/brain_smoke", **given, "install": False}
+    return Args(**given)
+
+
+# --------------------------------------------------------------------------- envs
+
+
+def env_config(args: Args) -> BrainEnvConfig:
+    return BrainEnvConfig(max_decisions=args.episode_decisions,
+                          models_dir=pathlib.Path(args.models_dir))
+
+
+def make_vec_env(args: Args):
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    config = env_config(args)
+
+    def factory(rank: int):
+        def make() -> Monitor:
+            torch.set_num_threads(1)
+            from dataclasses import replace
+
+            return Monitor(BrainEnv(replace(config, icm_seed=args.seed + rank)))
+        return make
+
+    makers = [factory(i) for i in range(args.n_envs)]
+    venv = DummyVecEnv(makers) if args.n_envs == 1 else SubprocVecEnv(makers)
+    venv.seed(args.seed)
+    return venv
+
+
+def icm_states(venv) -> list[dict]:
+    return venv.env_method("icm_state")
+
+
+def set_icm_states(venv, states: list[dict]) -> None:
+    for i, state in enumerate(states[: venv.num_envs]):
+        venv.env_method("load_icm_state", state, indices=[i])
+
+
+# --------------------------------------------------------------------------- logging
+
+
+class Progress:
+    """tqdm bar, episodes.csv, ppo.csv and checkpoints, driven by an SB3 callback."""
+
+    EPISODE_FIELDS = ("step", "wall_s", "episode_reward", "decisions", "sim_time",
+                      "curiosity", "comfort", "play", "hold")
+
+    def __init__(self, args: Args, run_dir: pathlib.Path, start_step: int, wall_before: float):
+        self.args, self.run_dir = args, run_dir
+        self.ckpt_dir = run_dir / "checkpoints"
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        self.wall_before = wall_before
+        self.t0 = time.perf_counter()
+        self.last_ckpt = start_step
+        self.recent: list[float] = []
+        mode = "a" if start_step > 0 else "w"
+        self._episodes = open(run_dir / "episodes.csv", mode, newline="")
+        self._ep_writer = csv.writer(self._episodes)
+        self._ppo = open(run_dir / "ppo.csv", mode, newline="")
+        self._ppo_writer = csv.writer(self._ppo)
+        if start_step == 0:
+            self._ep_writer.writerow(self.EPISODE_FIELDS)
+            self._ppo_writer.writerow(("step", "entropy_loss", "policy_loss", "value_loss",
+                                       "approx_kl", "clip_fraction", "explained_variance"))
+        self.bar = tqdm(total=args.total_timesteps, initial=start_step, unit="step",
+                        desc="brain PPO", dynamic_ncols=True, mininterval=2.0)
+
+    def wall(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def callback(self):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        progress = self
+
+        class _Callback(BaseCallback):
+            def _on_step(self) -> bool:
+                progress.bar.update(self.training_env.num_envs)
+                for info in self.locals["infos"]:
+                    if "episode" in info:
+                        progress.episode(self.num_timesteps, info)
+                if self.num_timesteps - progress.last_ckpt >= progress.args.checkpoint_every:
+                    progress.checkpoint(self.model, self.num_timesteps)
+                return True
+
+            def _on_rollout_start(self) -> None:
+                progress.ppo_row(self.model, self.num_timesteps)
+
+        return _Callback()
+
+    def episode(self, step: int, info: dict) -> None:
+        terms = info.get("episode_terms", {})
+        reward = float(info["episode"]["r"])
+        self._ep_writer.writerow([step, round(self.wall(), 2), reward, int(info["episode"]["l"]),
+                                  terms.get("sim_time", "")] +
+                                 [terms.get(k, "") for k in ("curiosity", "comfort", "play",
+                                                             "hold")])
+        self._episodes.flush()
+        self.recent = (self.recent + [reward])[-10:]
+        self.bar.set_postfix(ep_reward=f"{np.mean(self.recent):.2f}", refresh=False)
+
+    def ppo_row(self, model, step: int) -> None:
+        values = model.logger.name_to_value
+        if "train/entropy_loss" not in values:
+            return
+        self._ppo_writer.writerow([step] + [values.get(f"train/{k}", "") for k in (
+            "entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl", "clip_fraction",
+            "explained_variance")])
+        self._ppo.flush()
+
+    def checkpoint(self, model, step: int) -> None:
+        model.save(self.ckpt_dir / f"step_{step:08d}.zip")
+        torch.save(icm_states(model.get_env()), self.ckpt_dir / f"icm_{step:08d}.pt")
+        (self.ckpt_dir / "progress.json").write_text(json.dumps(
+            {"step": step, "wall_s": self.wall(), "checkpoint": f"step_{step:08d}.zip"}))
+        self.last_ckpt = step
+        for old in sorted(self.ckpt_dir.glob("step_*.zip"))[:-3]:
+            old.unlink()
+            (self.ckpt_dir / old.name.replace("step_", "icm_").replace(".zip", ".pt")
+             ).unlink(missing_ok=True)
+
+    def close(self) -> None:
+        self.bar.close()
+        self._episodes.close()
+        self._ppo.close()
+
+
+def plot_learning_curve(run_dir: pathlib.Path, random_reward: float | None) -> pathlib.Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(open(run_dir / "episodes.csv")))
+    steps = np.array([float(r["step"]) for r in rows])
+    reward = np.array([float(r["episode_reward"]) for r in rows])
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    ax.plot(steps, reward, ".", alpha=0.35, label="episode")
+    if len(reward) >= 2:
+        k = min(10, len(reward))
+        smooth = np.convolve(reward, np.ones(k) / k, mode="valid")
+        ax.plot(steps[k - 1:], smooth, "-", lw=2, label=f"mean of {k}")
+    if random_reward is not None:
+        ax.axhline(random_reward, color="k", ls="--", label="uniform-random (eval)")
+    ax.set_ylabel("episode reward")
+    ax.set_title("brain PPO: episode reward (one step = one decision)")
+    ax.legend()
+    for term in ("curiosity", "comfort", "play", "hold"):
+        vals = np.array([float(r[term]) if r[term] else np.nan for r in rows])
+        ax2.plot(steps, vals, ".-", ms=3, lw=0.8, label=term)
+    ax2.set_xlabel("env steps (decisions)")
+    ax2.set_ylabel("per-step mean (unweighted)")
+    ax2.legend()
+    fig.tight_layout()
+    path = run_dir / "learning_curve.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- main
+
+
+def latest_checkpoint(run_dir: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path, dict] | None:
+    progress = run_dir / "checkpoints" / "progress.json"
+    if not progress.exists():
+        return None
+    info = json.loads(progress.read_text())
+    model = run_dir / "checkpoints" / info["checkpoint"]
+    icm = model.with_name(model.name.replace("step_", "icm_").replace(".zip", ".pt"))
+    return model, icm, info
+
+
+def train(args: Args) -> dict:
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(args.torch_threads)
+    run_dir = pathlib.Path(args.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    venv = make_vec_env(args)
+    ppo_kwargs = dict(learning_rate=args.learning_rate, n_steps=args.n_steps,
+                      batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
+                      gae_lambda=args.gae_lambda, clip_range=args.clip_range,
+                      ent_coef=args.ent_coef)
+    found = latest_checkpoint(run_dir) if args.resume else None
+    if args.resume and found is None:
+        print(f"no checkpoint in {run_dir}/checkpoints: starting from scratch", flush=True)
+    if found is not None:
+        model_path, icm_path, info = found
+        model = PPO.load(model_path, env=venv, device="cpu", **ppo_kwargs)
+        set_icm_states(venv, torch.load(icm_path, weights_only=True))
+        start, wall_before = int(info["step"]), float(info["wall_s"])
+        print(f"resuming {model_path} at step {start} ({wall_before:.0f} s so far)", flush=True)
+    else:
+        model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **ppo_kwargs)
+        start, wall_before = 0, 0.0
+    (run_dir / "args.json").write_text(json.dumps(asdict(args), indent=2))
+
+    progress = Progress(args, run_dir, start, wall_before)
+    try:
+        remaining = max(0, args.total_timesteps - start)
+        if remaining:
+            model.learn(total_timesteps=remaining, callback=progress.callback(),
+                        reset_num_timesteps=start == 0)
+        progress.checkpoint(model, model.num_timesteps)
+    finally:
+        progress.close()
+    train_wall = progress.wall()
+    env_steps = int(model.num_timesteps)
+    model_path = run_dir / BRAIN_MODEL
+    model.save(model_path)
+    icm_state = icm_states(venv)[0]
+    skills = sorted(s.skill_name for s in venv.get_attr("skills")[0])
+    venv.close()
+    save_icm(icm_state, run_dir / ICM_MODEL)
+
+    t_eval = time.perf_counter()
+    seeds = [args.eval_seed + i for i in range(args.eval_episodes)]
+    results = evaluate({"uniform-random": RandomPolicy(args.eval_seed),
+                        "trained": SB3Policy(model_path, seed=args.eval_seed)},
+                       seeds, env_config(args), icm_state)
+    summary = summarize(results)
+    eval_wall = time.perf_counter() - t_eval
+    (run_dir / "eval.json").write_text(json.dumps(
+        {"seeds": seeds, "summary": summary,
+         "episodes": {k: [asdict(r) for r in v] for k, v in results.items()}}, indent=2))
+    curve = plot_learning_curve(run_dir, summary["uniform-random"]["mean_episode_reward"])
+    print(format_table(summary), flush=True)
+
+    report = {
+        "env_steps": env_steps,
+        "train_wall_s": round(train_wall, 1),
+        "env_steps_per_s": round(env_steps / max(train_wall, 1e-9), 2),
+        "eval_wall_s": round(eval_wall, 1),
+        "skills_installed": skills,
+        "eval": {"seeds": [seeds[0], seeds[-1]], "episode_decisions": args.episode_decisions,
+                 **summary},
+        "learning_curve": str(curve),
+    }
+    print(json.dumps({k: v for k, v in report.items() if k != "eval"}, indent=2), flush=True)
+    if args.install:
+        install(args, run_dir, report)
+    return report
+
+
+def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
+    """Copy model + ICM + curve into models/ and record them in the manifest."""
+    models_dir = pathlib.Path(args.models_dir)
+    for name in (BRAIN_MODEL, ICM_MODEL):
+        shutil.copyfile(run_dir / name, models_dir / name)
+    shutil.copyfile(run_dir / "learning_curve.png", models_dir / "brain_learning_curve.png")
+    command = "python scripts/train_brain.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    hyper = {k: getattr(args, k) for k in ("learning_rate", "ent_coef", "clip_range", "gamma",
+                                           "gae_lambda", "n_steps", "batch_size", "n_epochs",
+                                           "n_envs", "seed", "episode_decisions")}
+    common = {"command": command.strip(), "trained_with_skills": report["skills_installed"],
+              "machine": f"{platform.machine()} {platform.processor() or ''}".strip()}
+    manifest.record(BRAIN_MODEL, {
+        **common,
+        "kind": "stable-baselines3 PPO (MlpPolicy), Discrete(5) over the 15-dim brain obs",
+        "env_steps": report["env_steps"], "train_wall_s": report["train_wall_s"],
+        "env_steps_per_s": report["env_steps_per_s"], "hyperparameters": hyper,
+        "eval": report["eval"], "eval_wall_s": report["eval_wall_s"],
+        "eval_command": "python scripts/eval_brain.py",
+        "budget": BUDGET_NOTE,
+    }, models_dir=models_dir)
+    manifest.record(ICM_MODEL, {
+        **common,
+        "kind": "torch state_dict of petcat_brain.rewards.ICM (weights only), as training "
+                f"left it; the frozen curiosity model of the evaluation of {BRAIN_MODEL}",
+    }, models_dir=models_dir)
+    print(f"installed {models_dir / BRAIN_MODEL} and {models_dir / ICM_MODEL}", flush=True)
+
+
+#: Why the budget is what it is (written into the manifest; numbers from the final run).
+BUDGET_NOTE = (
+    "One env step = one decision = 1.5-4 s (mean 2.75 s) of physics: about 140 control ticks "
+    "of the executor + 5 mj_steps each, measured at 14-16 env steps/s on one core of this "
+    "machine. The paper's ~150k steps would need 2.6-3 h on one core, so the brain is "
+    "trained on physics only (no kinematic stage) for the steps that fit in 30 min; the "
+    "learning curve (brain_learning_curve.png) and the trained-vs-random evaluation show "
+    "what that budget buys. With walk/crouch not installed the usable actions are HOLD, "
+    "stay and lie_belly, a small problem."
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    train(args)
+    return 0
