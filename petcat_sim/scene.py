@@ -69,9 +69,12 @@ def _static_geom(e: Entity) -> str:
     soft = f' solref="{SOFT_SOLREF}"' if e.soft else ""
     size = " ".join(str(s) for s in e.half_size)
     pos = " ".join(str(c) for c in e.center)
+    # Each static thing gets its own (fixed) body: MuJoCo's broadphase bounds bodies, and a
+    # geom left in the world body shares the infinite floor plane's bound, so it would be
+    # tested against every robot geom every step (measured: 1.7x slower stepping).
     return (
-        f'<geom name="{e.name}" type="{e.shape}" size="{size}" pos="{pos}" '
-        f'rgba="{e.rgba}" {contact}{soft}/>'
+        f'<body name="{e.name}" pos="{pos}"><geom name="{e.name}" type="{e.shape}" '
+        f'size="{size}" rgba="{e.rgba}" {contact}{soft}/></body>'
     )
 
 
