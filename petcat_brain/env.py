@@ -111,7 +111,8 @@ class BrainEnvConfig:
     max_decisions: int | None = 128
     """episode length in decisions (truncation; about 350 s of sim time); None: no limit"""
     max_sim_time: float | None = None
-    """end the episode once this much sim time has passed (rollouts), seconds"""
+    """end the episode when this much sim time has passed (rollouts; the last step is cut
+    short there), seconds"""
     scene: str = "living_room"
     random_start: bool = True
     """spawn at a random free spot and heading (else at the origin facing +x)"""
@@ -296,13 +297,15 @@ class BrainEnv(gym.Env):
     def _run_periods(self, terms: StepTerms) -> None:
         """Run to the next decision: one period, plus fresh ones while get_up is active."""
         waited_from = self.physics.time
+        cfg = self.config
+        end = np.inf if cfg.max_sim_time is None else self._start_time + cfg.max_sim_time
         while True:
-            target = self._now + self.core.next_period()
+            target = min(self._now + self.core.next_period(), end)
             while self.physics.time < target - _TIME_EPS:
                 self._tick(terms)
             self._now = self.physics.time
             self._advance_brain(self._now)
-            if not self._getting_up():
+            if not self._getting_up() or self._out_of_time():
                 return
             self.log.skipped_for_get_up += 1
             if self._now - waited_from > GET_UP_TIMEOUT_S:

@@ -1,0 +1,305 @@
+"""The brain's gym env on physics + skills, its training, evaluation and rollout measurements."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from petcat_brain import rollout
+from petcat_brain.attractor import MODES, Outcome
+from petcat_brain.brain_core import BrainConfig, RandomPolicy, load_policy
+from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
+from petcat_brain.env import (
+    BrainEnv,
+    BrainEnvConfig,
+    installed_skills,
+    mask_uninstalled,
+)
+from petcat_brain.mood import reward_weights_of
+from petcat_brain.observation import OBS_DIM, ObservationInputs, build_brain_observation
+from petcat_brain.rewards import HOLD_BONUS
+from petcat_msgs_py import manifest, robot
+from petcat_msgs_py.types import Mode, SkillId
+
+torch.set_num_threads(1)
+TICK = robot.CONTROL_DT
+SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY})
+
+
+class Always:
+    """A policy that always proposes one skill."""
+
+    def __init__(self, skill: SkillId) -> None:
+        self.skill = int(skill)
+        self.name = f"always-{SkillId(skill).skill_name}"
+
+    def act(self, obs: np.ndarray) -> int:
+        return self.skill
+
+
+def short_env(tmp_path, **kw) -> BrainEnv:
+    """An env whose models dir is empty: walk and crouch are not installed."""
+    return BrainEnv(BrainEnvConfig(models_dir=tmp_path, **{"max_decisions": 6, **kw}))
+
+
+def export_standing_walk(models_dir) -> None:
+    """A verified walk.pt whose actions are zero: it holds the default pose (stands)."""
+    from petcat_skills.policy import PolicyMetadata, export_policy
+
+    class Zero(torch.nn.Module):
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            return obs[:, :12] * 0.0
+
+    meta = PolicyMetadata(skill="walk", command_names=["vx", "vy", "wz"],
+                          command_low=[-1, -1, -1], command_high=[1, 1, 1])
+    export_policy(Zero(), meta, models_dir / "walk.pt")
+    manifest.record("walk.pt", {"command": "test"}, models_dir=models_dir)
+
+
+# --------------------------------------------------------------------------- gym API
+
+
+@pytest.mark.filterwarnings("ignore:.*infinity:UserWarning")  # positions are unbounded
+def test_gym_api(tmp_path):
+    from gymnasium.utils.env_checker import check_env
+
+    # The ICM learns across episodes, so only a frozen one makes reset(seed) repeat rewards.
+    check_env(short_env(tmp_path, max_decisions=3, icm_learning=False), skip_render_check=True)
+    env = short_env(tmp_path, max_decisions=3)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (OBS_DIM,) and obs.dtype == np.float32
+    assert env.observation_space.contains(obs)
+    assert env.action_space.n == len(SkillId)
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        steps += 1
+        assert env.observation_space.contains(obs) and math.isfinite(reward)
+        assert not terminated
+        if truncated:
+            break
+    assert steps == 3 and "episode_terms" in info
+
+
+def test_sb3_accepts_the_env(tmp_path):
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(short_env(tmp_path, max_decisions=2, icm_learning=False), warn=True)
+
+
+def test_seeded_episodes_are_reproducible(tmp_path):
+    def run(seed):
+        env = short_env(tmp_path, max_decisions=4)
+        out = [env.reset(seed=seed)[0]]
+        for a in (1, 3, 4, 0):
+            obs, r, *_ = env.step(a)
+            out += [obs, np.array([r])]
+        return np.concatenate(out)
+
+    a, b, c = run(5), run(5), run(6)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_observation_is_the_node_observation_of_the_physics_state(tmp_path):
+    env = short_env(tmp_path)
+    obs, _ = env.reset(seed=1)
+    for action in (3, 0, 4):
+        state, ball = env.physics.state(), env.physics.ball_position()
+        inputs = ObservationInputs(base=state.base, time_in_skill=env._now - env._skill_since,
+                                   play_target=ball)
+        expected = build_brain_observation(env.core.mood.values, inputs)
+        assert np.array_equal(obs, expected)
+        np.testing.assert_allclose(obs[6:8], state.base.position[:2], atol=1e-6)
+        np.testing.assert_allclose(obs[13:15], ball[:2] - state.base.position[:2], atol=1e-6)
+        obs, *_ = env.step(action)
+
+
+# --------------------------------------------------------------------------- period
+
+
+def test_decision_period_is_uniform_1_5_to_4_s_on_the_control_grid(tmp_path):
+    env = short_env(tmp_path, max_decisions=None)
+    env.reset(seed=2)
+    periods = [env.step(0)[4]["period"] for _ in range(40)]
+    # Fired on the first 20 ms tick at or after the drawn time, like the node's timer.
+    assert all(PERIOD_LOW_S - 1e-9 <= p < PERIOD_HIGH_S + TICK + 1e-9 for p in periods)
+    assert min(periods) < 2.0 and max(periods) > 3.5  # spread over the range, not fixed
+    assert len({round(p, 2) for p in periods}) > 20
+
+
+def test_fixed_period_ablation(tmp_path):
+    env = short_env(tmp_path, max_decisions=None, brain=BrainConfig(decision_period=2.0))
+    env.reset(seed=2)
+    periods = [env.step(0)[4]["period"] for _ in range(10)]
+    assert all(abs(p - 2.0) < 1e-6 for p in periods)
+
+
+# --------------------------------------------------------------------------- masks
+
+
+def test_uninstalled_skills_are_masked_to_hold(tmp_path):
+    assert installed_skills(tmp_path) == SCRIPTED
+    assert mask_uninstalled(SkillId.WALK, SCRIPTED) is SkillId.HOLD
+    assert mask_uninstalled(SkillId.CROUCH, SCRIPTED) is SkillId.HOLD
+    assert mask_uninstalled(SkillId.LIE_BELLY, SCRIPTED) is SkillId.LIE_BELLY
+    env = short_env(tmp_path, max_decisions=None, record=True)
+    env.reset(seed=4)
+    for a in [SkillId.WALK, SkillId.CROUCH] * 5:
+        info = env.step(int(a))[4]
+        assert info["outcome"] == "not_installed" and info["skill"] == "hold"
+    assert {s for _, s in env.log.skill_switches} == {"stay"}
+    assert env.warnings == []  # the executor was never asked for a missing policy
+    assert env.outcomes["not_installed"] == 10
+
+
+def test_a_skill_that_lands_is_used_without_code_changes(tmp_path):
+    export_standing_walk(tmp_path)
+    assert installed_skills(tmp_path) == SCRIPTED | {SkillId.WALK}
+    env = short_env(tmp_path, max_decisions=None, record=True,
+                    brain=BrainConfig(forced_mode=Mode.PLAYING))
+    env.reset(seed=0)
+    info = env.step(int(SkillId.WALK))[4]
+    assert info["skill"] == "walk" and info["outcome"] == Outcome.PASSED.value
+    assert info["active_skill"] == "walk"
+    assert env.warnings == []
+
+
+def test_walk_is_never_dispatched_in_resting_or_grooming(tmp_path):
+    # All five skills offered (the executor then holds stay for walk and warns): the mode
+    # mask alone must keep walk out of RESTING and GROOMING.
+    env = short_env(tmp_path, max_decisions=None, record=True, skills=frozenset(SkillId))
+    env.reset(seed=9)
+    for _ in range(60):
+        env.step(int(SkillId.WALK))
+    by_mode = {(d["mode"], d["skill"]) for d in env.log.decisions}
+    assert {m for m, _ in by_mode} >= {"RESTING", "GROOMING"}
+    for mode in ("RESTING", "GROOMING"):
+        assert (mode, "walk") not in by_mode
+        assert (mode, "hold") in by_mode
+    assert ("PLAYING", "walk") in by_mode or ("EXPLORING", "walk") in by_mode
+    assert env.outcomes["hard_blocked"] > 0
+
+
+def test_modes_reach_the_executor(tmp_path):
+    env = short_env(tmp_path, max_decisions=None)
+    env.reset(seed=1)
+    for _ in range(20):
+        env.step(0)
+        assert env.executor.mode == env.core.mode
+
+
+# --------------------------------------------------------------------------- rewards, falls
+
+
+def test_reward_is_the_mood_weighted_composite_and_hold_pays_for_stillness(tmp_path):
+    env = short_env(tmp_path, ball_roll_interval_s=0.0)
+    env.reset(seed=7)
+    env.step(int(SkillId.STAY))  # settle
+    mood_at_decision = env.core.mood.values.copy()
+    _, reward, _, _, info = env.step(int(SkillId.STAY))
+    t, w = info["terms"], reward_weights_of(mood_at_decision)
+    expected = w.curiosity * t["curiosity"] + w.comfort * t["comfort"] + w.play * t["play"] \
+        + t["hold"]
+    assert reward == pytest.approx(expected)
+    assert t["hold"] == pytest.approx(HOLD_BONUS)  # standing still, ball at rest
+    assert t["play"] == 0.0 and 0.0 <= t["comfort"] <= 1.0 and t["curiosity"] > 0.0
+
+
+def test_the_ball_gets_rolled_and_play_can_pay(tmp_path):
+    env = short_env(tmp_path, max_decisions=None, record=True, ball_roll_interval_s=1.0,
+                    ball_roll_toward_robot=1.0)
+    env.reset(seed=3)
+    start = env.physics.ball_position().copy()
+    plays = [env.step(0)[4]["terms"]["play"] for _ in range(12)]
+    assert len(env.log.ball_rolls) >= 3
+    assert np.linalg.norm(env.physics.ball_position()[:2] - start[:2]) > 0.1
+    assert max(plays) > 0.0
+
+
+def test_no_decision_while_get_up_runs(tmp_path):
+    env = short_env(tmp_path, max_decisions=None, record=True)
+    env.reset(seed=0)
+    env.state = env.physics.reset_fallen(np.random.default_rng(1))
+    info = env.step(int(SkillId.STAY))[4]
+    assert "get_up" in [s for _, s in env.log.skill_switches]
+    assert env.log.skipped_for_get_up >= 1
+    assert info["period"] > PERIOD_HIGH_S  # the step waited for get_up to finish
+    assert info["active_skill"] != "get_up"
+
+
+# --------------------------------------------------------------------------- training
+
+
+def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
+    from petcat_brain.train import parse_args, train
+
+    models = tmp_path / "models"
+    models.mkdir()
+    args = replace(parse_args(["--smoke"]), run_dir=str(tmp_path / "run"),
+                   total_timesteps=64, eval_episodes=1, episode_decisions=16)
+    report = train(args)
+    assert report["env_steps"] == 64
+    run = tmp_path / "run"
+    for name in ("episodes.csv", "ppo.csv", "learning_curve.png", "eval.json", "brain.zip",
+                 "brain_icm.pt", "checkpoints/progress.json"):
+        assert (run / name).exists(), name
+    assert report["skills_installed"] == ["hold", "lie_belly", "stay"]
+
+    resumed = train(replace(args, total_timesteps=128, resume=True, install=True,
+                            models_dir=str(models)))
+    assert resumed["env_steps"] == 128
+    assert json.loads((run / "checkpoints/progress.json").read_text())["step"] == 128
+    entry = manifest.read_manifest(models)["models"]["brain.zip"]
+    assert entry["env_steps"] == 128 and entry["train_wall_s"] > 0
+    assert "mean_episode_reward" in entry["eval"]["trained"]
+    assert entry["trained_with_skills"] == ["hold", "lie_belly", "stay"]
+    policy, warning = load_policy("trained", models_dir=models)
+    assert warning is None and policy.act(np.zeros(OBS_DIM, np.float32)) in range(5)
+
+
+# --------------------------------------------------------------------------- rollouts
+
+
+def test_short_rollout_measures_modes_dispatches_and_switches():
+    _, m = rollout.run_rollout(RandomPolicy(0), 90.0, seed=1)
+    assert m["duration_s"] == pytest.approx(90.0, abs=TICK + 1e-6)
+    assert set(m["modes"]) == {mode.value for mode in MODES}
+    assert sum(v["time_s"] for v in m["modes"].values()) == pytest.approx(m["duration_s"])
+    for v in m["modes"].values():
+        if v["mean_dwell_s"] is not None:
+            assert v["mean_dwell_s"] >= 8.0 - 1e-6
+    assert m["walk_decided_in_resting_or_grooming"] == 0
+    assert 20 <= m["decisions"] <= 60
+    lo, hi = m["decision_period_range_s"]
+    assert lo >= PERIOD_LOW_S - 1e-9 and hi < PERIOD_HIGH_S + TICK + 1e-9
+    total = sum(n for d in m["skill_dispatches"].values() for n in d.values())
+    assert total == m["skill_switches"] > 0
+    assert "RESTING" in rollout.table1(m)
+
+
+def test_attractor_off_rollout_has_no_modes_and_every_proposal_passes():
+    _, m = rollout.run_rollout(RandomPolicy(0), 40.0, seed=1, variant=rollout.ATTRACTOR_OFF)
+    assert m["modes_visited"] == 0
+    assert set(m["decision_outcomes"]) <= {"ungated", "not_installed"}
+    assert list(m["skill_dispatches"]) == ["none"]
+
+
+def test_rollout_script_writes_json(tmp_path, monkeypatch):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "brain_rollout.py"
+    spec = importlib.util.spec_from_file_location("brain_rollout", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "r.json"
+    script.main(["--duration", "20", "--seed", "2", "--policy", "random", "--out", str(out)])
+    data = json.loads(out.read_text())
+    assert data["rollouts"][0]["seed"] == 2 and data["variants"] == ["full"]
+    assert "checks" in data["rollouts"][0]
