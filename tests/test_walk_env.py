@@ -154,3 +154,189 @@ def test_teacher_walks_through_the_env(reference_dir):
         if k >= 100:
             vx.append(info["velocity"][0])
     assert np.mean(vx) == pytest.approx(1.0, abs=0.1)
+
+
+# ---------------------------------------------------------------------------- command map
+
+
+def _synthetic_calibration() -> dict:
+    """A made-up gait: speed = gain * (|c'| - onset) above a per-axis onset, scaled by alpha
+    (shorter steps walk slower), on the default grid."""
+    from petcat_skills.walk.command_map import CalibrationGrid
+
+    grid = CalibrationGrid()
+    onset, gain = (0.28, 0.3, 0.5), (1.1, 1.2, 1.6)
+    rows = []
+    for axis in range(3):
+        for c in grid.commands[axis]:
+            for alpha in grid.alphas[axis]:
+                speed = max(0.0, gain[axis] * (abs(c) - onset[axis] / alpha ** 0.5) * alpha)
+                rows.append({"axis": axis, "command": c, "alpha": alpha,
+                             "mean": float(np.sign(c) * speed), "std": 0.0})
+    return {"rows": rows}
+
+
+def _synthetic_speed(axis: int, c: float, alpha: float) -> float:
+    onset, gain = (0.28, 0.3, 0.5), (1.1, 1.2, 1.6)
+    return float(np.sign(c) * max(0.0, gain[axis] * (abs(c) - onset[axis] / alpha ** 0.5)
+                                  * alpha))
+
+
+def test_command_map_inverts_the_calibration_below_the_dead_zone():
+    from petcat_skills.walk.command_map import build_command_map
+
+    cmap = build_command_map(_synthetic_calibration())
+    for axis, targets in ((0, (0.1, 0.15, 0.2, 0.3, 0.5, 1.0, -0.5)), (1, (0.3, -0.3, 0.45)),
+                          (2, (0.3, -0.3, 1.0, -1.0))):
+        for t in targets:
+            command = np.zeros(3)
+            command[axis] = t
+            c_gait, alpha = cmap.numpy(command)
+            assert _synthetic_speed(axis, c_gait[axis], alpha) == pytest.approx(t, abs=0.01)
+            assert np.all(c_gait[np.arange(3) != axis] == 0.0)
+    # slow forward walking uses short steps, sideways never shrinks, standing is standing
+    assert cmap.numpy([0.1, 0.0, 0.0])[1] == pytest.approx(0.6)
+    assert cmap.numpy([0.0, 0.3, 0.0])[1] == pytest.approx(1.0)
+    c_gait, alpha = cmap.numpy([0.0, 0.0, 0.0])
+    assert np.all(c_gait == 0.0) and alpha == 1.0
+
+
+def test_command_map_is_scriptable_batched_and_continuous():
+    import torch
+
+    from petcat_skills.walk.command_map import build_command_map
+
+    cmap = build_command_map(_synthetic_calibration())
+    scripted = torch.jit.script(cmap)
+    rng = np.random.default_rng(0)
+    targets = torch.as_tensor(rng.uniform(walk_env.COMMAND_LOW, walk_env.COMMAND_HIGH,
+                                          size=(64, 3)), dtype=torch.float32)
+    c_eager, a_eager = cmap(targets)
+    c_script, a_script = scripted(targets)
+    assert torch.allclose(c_eager, c_script) and torch.allclose(a_eager, a_script)
+    for i in range(5):
+        one, alpha = cmap.numpy(targets[i].numpy())
+        assert np.allclose(one, c_eager[i].numpy(), atol=1e-6) and alpha == pytest.approx(
+            float(a_eager[i, 0]))
+    # a sweep of forward speed never jumps by more than the table step allows
+    sweep = torch.zeros(400, 3)
+    sweep[:, 0] = torch.linspace(0.05, 1.5, 400)
+    c_sweep, _ = cmap(sweep)
+    assert torch.max(torch.abs(torch.diff(c_sweep[:, 0]))) < 0.05
+
+
+def test_merge_calibrations_keeps_fallback_for_half_axes_that_never_walked():
+    from petcat_skills.walk.command_map import merge_calibrations
+
+    good = _synthetic_calibration()
+    dead = {"rows": [dict(r, mean=0.0) if r["axis"] == 2 and r["command"] < 0 else r
+                     for r in good["rows"]]}
+    merged, replaced = merge_calibrations(dead, good)
+    assert replaced == ["-wz"]
+    assert any(r["axis"] == 2 and r["command"] < 0 and r["mean"] < -0.1 for r in merged["rows"])
+
+
+# ---------------------------------------------------------------------------- policy + export
+
+
+def _policy():
+    import torch
+
+    from petcat_skills.walk.command_map import build_command_map
+    from petcat_skills.walk.network import WalkPolicy
+
+    torch.manual_seed(0)
+    return WalkPolicy(build_command_map(_synthetic_calibration())).eval()
+
+
+def test_policy_shrinks_actions_by_alpha_and_sees_its_unshrunk_last_action():
+    import torch
+
+    policy = _policy()
+    obs = torch.zeros(2, 48)
+    obs[:, 33:45] = 0.3  # last action
+    obs[0, 45] = 0.1  # slow: alpha 0.6
+    obs[1, 45] = 1.0  # fast: alpha 1
+    x, alpha = policy.gait_inputs(obs)
+    assert alpha[:, 0].tolist() == pytest.approx([0.6, 1.0])
+    assert torch.allclose(x[0, 33:45], torch.full((12,), 0.5))
+    with torch.no_grad():
+        out = policy(obs)
+        gait = torch.clamp(policy.gait_mean(x), -1, 1)
+    assert torch.allclose(out, alpha * gait)
+    assert float(out.abs().max()) <= 1.0
+
+
+def test_exported_walk_policy_loads_with_contract_metadata(tmp_path):
+    from petcat_msgs_py import manifest
+    from petcat_skills.policy import load_policy, load_policy_file
+    from petcat_skills.walk.export import PROVENANCE, export_walk, record_walk
+
+    policy = _policy()
+    path = tmp_path / "walk.pt"
+    export_walk(policy, path)
+    loaded = load_policy_file(path)
+    meta = loaded.metadata
+    assert meta.skill == "walk" and meta.command_names == ["vx", "vy", "wz"]
+    assert meta.kp == [robot.TEACHER_KP] * 12 and meta.kd == [0.0] * 12
+    assert meta.action_scale == 0.5 and "Apache-2.0" in meta.provenance
+    obs = np.random.default_rng(1).normal(size=48).astype(np.float32)
+    assert np.allclose(loaded.act(obs), policy.act(obs), atol=1e-6)
+    record_walk({"command": "test"}, models_dir=tmp_path)
+    assert manifest.read_manifest(tmp_path)["models"]["walk.pt"]["provenance"] == PROVENANCE
+    assert load_policy("walk.pt", tmp_path).metadata.skill == "walk"
+
+
+def test_dagger_fits_an_expert_and_resumes(tmp_path):
+    """A toy expert (a fixed leg posture that depends on the command): the refit student
+    matches its labels far better than the untrained one did, and a saved run resumes."""
+    from petcat_skills.walk.distill import Dagger, DaggerConfig
+
+    def expert(state, last_action, command):
+        return np.full(12, 0.2) * np.tanh(3 * command[0]) - 0.1
+
+    cfg = DaggerConfig(iterations=2, steps_per_iteration=200, updates_per_iteration=150,
+                       batch_size=128, episode_seconds=2.0, lr=3e-3)
+    dagger = Dagger(cfg, expert, _policy())
+    first = dagger.run_iteration()
+    second = dagger.run_iteration()
+    assert first["beta"] == 1.0 and second["beta"] < 1.0
+    assert second["bc_loss"] < first["action_disagreement"] / 3
+    dagger.save(tmp_path / "dagger.pt")
+    again = Dagger(cfg, expert, _policy())
+    again.load(tmp_path / "dagger.pt")
+    assert again.iteration == 2 and len(again.data) == 400 and again.done()
+
+
+@pytest.mark.slow
+def test_training_and_eval_smoke(reference_dir, tmp_path):
+    """CI's tiny run of every training stage and of the eval script on 2 commands."""
+    pytest.importorskip("onnxruntime", reason="the teacher wrapper runs the ONNX graph")
+    import importlib.util
+    import json
+    import pathlib
+    import sys
+
+    scripts = pathlib.Path(__file__).resolve().parents[1] / "scripts"
+
+    def load(name):
+        spec = importlib.util.spec_from_file_location(f"_script_{name}", scripts / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # dataclasses look their module up there
+        spec.loader.exec_module(module)
+        return module
+
+    teacher = str(reference_dir / "go1_joystick_teacher.onnx")
+    run_dir = tmp_path / "run"
+    assert load("train_walk").main(["--smoke", "--teacher", teacher,
+                                    "--run-dir", str(run_dir)]) == 0
+    assert (run_dir / "walk.pt").exists() and (run_dir / "learning_curve.png").exists()
+    entry = json.loads((run_dir / "MANIFEST.json").read_text())["models"]["walk.pt"]
+    assert entry["training_wall_time_s"]["distillation"] > 0
+    out = tmp_path / "eval.json"
+    assert load("eval_walk").main([
+        "--policy", str(run_dir / "walk.pt"), "--teacher", teacher, "--commands", "smoke",
+        "--seconds", "2", "--settle", "1", "--rollouts", "1", "--rollout-seconds", "2",
+        "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert len(result["grid"]["latency_0"]) == 2 and "inference" in result

@@ -16,6 +16,7 @@ effect, which is what a latency-aware expert labels (distill.py).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import gymnasium as gym
@@ -36,6 +37,8 @@ KP = robot.TEACHER_KP
 #: The teacher's 0.5 joint damping is part of the model, so commands carry kd 0.
 KD = 0.0
 FALLEN_GRAVITY_Z = -0.5
+#: An expert labels a clean state: (state, last_action, command) -> action in [-1, 1].
+Expert = Callable[[RobotState, np.ndarray, np.ndarray], np.ndarray]
 MIN_TRUNK_HEIGHT = 0.12
 
 
@@ -294,15 +297,28 @@ class WalkEnv(gym.Env):
         self.command = sample_command(self.rng, cfg.commands)
         self._next_command_time = self.core.time + self.rng.uniform(*cfg.commands.interval)
 
-    def step(self, action: np.ndarray):
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    def step(
+        self,
+        action: np.ndarray,
+        expert: Expert | None = None,
+        follow_expert: bool = False,
+    ):
+        """One control period. With ``expert``, ``info["expert_action"]`` is its action for
+        the clean state at the moment this step's action takes effect (after the latency),
+        and ``follow_expert`` executes that action instead of ``action``."""
         prev_action = self.last_action
-        new = joint_command(action)
         core = self.core
         if self.latency:
             core.apply_command(self._active)
             core.step(self.latency)
         label_state = core.state() if self.latency else self.state
+        expert_action = None
+        if expert is not None:
+            expert_action = np.clip(expert(label_state, prev_action, self.command), -1.0, 1.0)
+            if follow_expert:
+                action = expert_action
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        new = joint_command(action)
         if self.latency < robot.SUBSTEPS:
             core.apply_command(new)
             core.step(robot.SUBSTEPS - self.latency)
@@ -317,6 +333,8 @@ class WalkEnv(gym.Env):
         info = {
             "label_state": label_state,
             "prev_action": prev_action,
+            "action": action,
+            "expert_action": expert_action,
             "command": command.copy(),
             "velocity": measured_velocity(self.state),
             "fell": fell,

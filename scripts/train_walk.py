@@ -1,0 +1,317 @@
+#!/usr/bin/env python3
+"""Train the walk policy (models/walk.pt) on CPU: calibrate, distil, fine-tune, export.
+
+Stages (each resumable from its files in --run-dir; rerunning skips what is done):
+
+1. calibrate   measure the teacher's speed over a grid of (command c', action scale alpha)
+               and build the command map that drives it below its dead zone
+2. distill     DAgger of the low-speed expert (teacher + map) into the gait MLP
+3. recalibrate re-measure the map on the student's own gait network
+4. finetune    PPO on the velocity-tracking reward with a behaviour-cloning anchor
+5. final       recalibrate once more (the fine-tune moves the gait's speeds)
+6. export      TorchScript with metadata to models/walk.pt + its MANIFEST.json entry
+
+    python scripts/train_walk.py --teacher ../shared/reference/go1_joystick_teacher.onnx
+    python scripts/train_walk.py --smoke          # seconds, for CI; never touches models/
+
+The teacher (MuJoCo Playground's Go1 joystick policy, Apache-2.0) is used at training time
+only, by path; nothing of it is copied into the project.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import json
+import os
+import pathlib
+import platform
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from petcat_msgs_py import manifest  # noqa: E402
+from petcat_skills.policy import load_policy_file  # noqa: E402
+from petcat_skills.walk import command_map as cmap  # noqa: E402
+from petcat_skills.walk import evaluate  # noqa: E402
+from petcat_skills.walk.distill import Dagger, DaggerConfig  # noqa: E402
+from petcat_skills.walk.env import WalkEnvConfig  # noqa: E402
+from petcat_skills.walk.expert import LowSpeedExpert  # noqa: E402
+from petcat_skills.walk.export import PROVENANCE, export_walk, record_walk  # noqa: E402
+from petcat_skills.walk.finetune import FinetuneConfig, Finetuner  # noqa: E402
+from petcat_skills.walk.network import WalkPolicy  # noqa: E402
+from petcat_skills.walk.teacher import DEFAULT_TEACHER_PATH, TeacherPolicy  # noqa: E402
+
+STAGES = ("calibrate", "distill", "recalibrate", "finetune", "final", "export")
+
+
+@dataclass
+class Args:
+    teacher: str = str(DEFAULT_TEACHER_PATH)
+    """path to go1_joystick_teacher.onnx (third-party, training time only)"""
+    run_dir: str = "runs/walk"
+    """checkpoints, calibration tables, learning curves, progress.json"""
+    stages: str = ",".join(STAGES)
+    """comma-separated subset of the stages to run (in order)"""
+    seed: int = 0
+    threads: int = 1
+    """torch threads (the machine is shared: one core by default)"""
+    smoke: bool = False
+    """tiny everything (seconds), for CI; exports into the run dir, not models/"""
+    dagger_iterations: int = 12
+    dagger_steps: int = 15_000
+    """control steps per DAgger iteration"""
+    dagger_updates: int = 400
+    """gradient steps per DAgger iteration"""
+    finetune_steps: int = 600_000
+    finetune_envs: int = 8
+    bc_coef: float = 2.0
+    """behaviour-cloning anchor weight in the fine-tune"""
+    export: str = "models/walk.pt"
+    """where the policy goes (relative to the repository)"""
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    docs = _field_docs()
+    for f in dataclasses.fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        if f.type in ("bool", bool):
+            parser.add_argument(flag, action="store_true", help=docs.get(f.name, ""))
+        else:
+            kind = {"int": int, "float": float}.get(str(f.type), str)
+            parser.add_argument(flag, type=kind, default=f.default, help=docs.get(f.name, ""))
+    return Args(**vars(parser.parse_args(argv)))
+
+
+def _field_docs() -> dict[str, str]:
+    """The one-line string under each Args field (CleanRL style), for --help."""
+    tree = ast.parse(pathlib.Path(__file__).read_text())
+    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Args").body
+    docs = {}
+    for stmt, nxt in zip(body, body[1:], strict=False):
+        if (isinstance(stmt, ast.AnnAssign) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[stmt.target.id] = nxt.value.value
+    return docs
+
+
+class Run:
+    """Files and progress of one training run."""
+
+    def __init__(self, args: Args) -> None:
+        self.args = args
+        self.dir = (REPO / args.run_dir).resolve()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.progress_path = self.dir / "progress.json"
+        self.progress = (json.loads(self.progress_path.read_text())
+                         if self.progress_path.exists() else {"stages": {}})
+
+    def done(self, stage: str) -> bool:
+        return stage in self.progress["stages"]
+
+    def finish(self, stage: str, seconds: float, **extra: object) -> None:
+        self.progress["stages"][stage] = {"seconds": seconds, **extra}
+        self.save()
+
+    def save(self) -> None:
+        self.progress_path.write_text(json.dumps(self.progress, indent=1))
+
+    def path(self, name: str) -> pathlib.Path:
+        return self.dir / name
+
+    def save_policy(self, name: str, policy: WalkPolicy, calibration: dict) -> None:
+        torch.save({"calibration": calibration, "state": policy.state_dict()}, self.path(name))
+
+    def load_policy(self, name: str) -> tuple[WalkPolicy, dict]:
+        saved = torch.load(self.path(name), weights_only=False)
+        policy = WalkPolicy(cmap.build_command_map(saved["calibration"]))
+        policy.load_state_dict(saved["state"])
+        return policy.eval(), saved["calibration"]
+
+
+def with_map(policy: WalkPolicy, calibration: dict) -> WalkPolicy:
+    """``policy``'s gait network behind the map built from ``calibration``."""
+    out = WalkPolicy(cmap.build_command_map(calibration))
+    state = {k: v for k, v in policy.state_dict().items() if not k.startswith("command_map.")}
+    out.load_state_dict(state, strict=False)
+    return out.eval()
+
+
+def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneConfig]:
+    grid = cmap.SMOKE_GRID if args.smoke else cmap.CalibrationGrid()
+    env = WalkEnvConfig()
+    dagger = DaggerConfig(iterations=args.dagger_iterations,
+                          steps_per_iteration=args.dagger_steps,
+                          updates_per_iteration=args.dagger_updates, seed=args.seed, env=env)
+    finetune = FinetuneConfig(total_steps=args.finetune_steps, num_envs=args.finetune_envs,
+                              bc_coef=args.bc_coef, seed=args.seed, env=env)
+    if args.smoke:
+        dagger = dataclasses.replace(dagger, iterations=2, steps_per_iteration=150,
+                                     updates_per_iteration=20, batch_size=128,
+                                     episode_seconds=2.0)
+        finetune = dataclasses.replace(finetune, total_steps=2 * 2 * 16, num_envs=2,
+                                       rollout_steps=16, value_warmup_updates=1,
+                                       episode_seconds=1.0)
+    return grid, dagger, finetune
+
+
+def learning_curve(run: Run, dagger: list[dict], finetune: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    if dagger:
+        it = [h["iteration"] for h in dagger]
+        axes[0].plot(it, [h["action_disagreement"] for h in dagger], "o-",
+                     label="student-expert action MSE")
+        axes[0].plot(it, [h["bc_loss"] for h in dagger], "s-", label="fit loss")
+        axes[0].set_yscale("log")
+        axes[0].set_xlabel("DAgger iteration")
+        axes[0].legend()
+        axes[0].set_title("distillation")
+    if finetune:
+        steps = [h["steps"] for h in finetune]
+        axes[1].plot(steps, [h["episode_return"] for h in finetune], label="episode return")
+        axes[1].set_xlabel("env steps")
+        axes[1].set_title("fine-tune return")
+        axes[2].plot(steps, [h["linear_rmse"] for h in finetune], label="linear RMSE (m/s)")
+        axes[2].plot(steps, [h["bc_loss"] for h in finetune], label="BC loss")
+        axes[2].set_xlabel("env steps")
+        axes[2].legend()
+        axes[2].set_title("fine-tune tracking / anchor")
+    fig.tight_layout()
+    fig.savefig(run.path("learning_curve.png"), dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.smoke and args.run_dir == Args.run_dir:
+        args.run_dir = "runs/walk_smoke"
+    torch.set_num_threads(args.threads)
+    run = Run(args)
+    stages = [s for s in args.stages.split(",") if s]
+    unknown = sorted(set(stages) - set(STAGES))
+    if unknown:
+        raise SystemExit(f"unknown stage(s) {unknown}; choose from {list(STAGES)}")
+    teacher = TeacherPolicy(args.teacher)
+    grid, dagger_cfg, finetune_cfg = configs(args)
+    command = "python scripts/train_walk.py " + " ".join(shlex.quote(a) for a in
+                                                         (argv if argv is not None
+                                                          else sys.argv[1:]))
+    run.progress.setdefault("commands", []).append(command)
+    run.save()
+    dagger_history: list[dict] = []
+    finetune_history: list[dict] = []
+
+    if "calibrate" in stages and not run.done("calibrate"):
+        t0 = time.perf_counter()
+        calibration = cmap.calibrate(teacher.act, grid, seed=args.seed)
+        run.path("calibration_teacher.json").write_text(json.dumps(calibration))
+        run.finish("calibrate", time.perf_counter() - t0)
+        print(f"calibrate: {time.perf_counter() - t0:.0f} s", flush=True)
+
+    if "distill" in stages and not run.done("distill"):
+        calibration = json.loads(run.path("calibration_teacher.json").read_text())
+        command_map = cmap.build_command_map(calibration)
+        dagger = Dagger(dagger_cfg, LowSpeedExpert(teacher, command_map), WalkPolicy(command_map))
+        ckpt = run.path("dagger.pt")
+        if ckpt.exists():
+            dagger.load(ckpt)
+            print(f"distill: resumed at iteration {dagger.iteration}", flush=True)
+        while not dagger.done():
+            s = dagger.run_iteration()
+            dagger.save(ckpt)
+            print(f"dagger {s['iteration']}: beta {s['beta']:.2f} samples {s['samples']} "
+                  f"disagreement {s['action_disagreement']:.4f} fit {s['bc_loss']:.4f} "
+                  f"falls {s['falls']}/{s['episodes']} rmse {s['student_linear_rmse']} "
+                  f"({s['seconds']:.0f} s)", flush=True)
+        run.save_policy("student_distilled.pt", dagger.student, calibration)
+        run.path("dagger_history.json").write_text(dagger.history_json())
+        run.finish("distill", dagger.wall_time, samples=len(dagger.data))
+
+    if "recalibrate" in stages and not run.done("recalibrate"):
+        t0 = time.perf_counter()
+        student, previous = run.load_policy("student_distilled.pt")
+        calibration, replaced = cmap.merge_calibrations(
+            cmap.calibrate(student.gait, grid, seed=args.seed), previous)
+        run.path("calibration_student.json").write_text(json.dumps(calibration))
+        run.save_policy("student_calibrated.pt", with_map(student, calibration), calibration)
+        run.finish("recalibrate", time.perf_counter() - t0, kept_from_teacher=replaced)
+        print(f"recalibrate: {time.perf_counter() - t0:.0f} s", flush=True)
+
+    if "finetune" in stages and not run.done("finetune"):
+        student, calibration = run.load_policy("student_calibrated.pt")
+        expert = LowSpeedExpert(teacher, student.command_map)
+        tuner = Finetuner(finetune_cfg, student, expert)
+        ckpt = run.path("finetune.pt")
+        if ckpt.exists():
+            tuner.load(ckpt)
+            print(f"finetune: resumed at {tuner.steps} steps", flush=True)
+        tuner.train(ckpt)
+        run.save_policy("student_finetuned.pt", tuner.model.policy, calibration)
+        run.path("finetune_history.json").write_text(json.dumps(tuner.history))
+        run.finish("finetune", tuner.wall_time, steps=tuner.steps)
+
+    if "final" in stages and not run.done("final"):
+        t0 = time.perf_counter()
+        student, previous = run.load_policy("student_finetuned.pt")
+        calibration, replaced = cmap.merge_calibrations(
+            cmap.calibrate(student.gait, grid, seed=args.seed), previous)
+        run.path("calibration_final.json").write_text(json.dumps(calibration))
+        run.save_policy("student_final.pt", with_map(student, calibration), calibration)
+        run.finish("final", time.perf_counter() - t0, kept_from_previous=replaced)
+        print(f"final recalibration: {time.perf_counter() - t0:.0f} s", flush=True)
+
+    for name, target in (("dagger_history.json", dagger_history),
+                         ("finetune_history.json", finetune_history)):
+        if run.path(name).exists():
+            target.extend(json.loads(run.path(name).read_text()))
+    learning_curve(run, dagger_history, finetune_history)
+
+    if "export" in stages:
+        final = "student_final.pt" if run.path("student_final.pt").exists() else \
+            "student_calibrated.pt"
+        student, _ = run.load_policy(final)
+        path = run.path("walk.pt") if args.smoke else (REPO / args.export)
+        export_walk(student, path)
+        latency = evaluate.inference_latency(load_policy_file(path).act,
+                                             calls=200 if args.smoke else 5000)
+        stages_done = run.progress["stages"]
+        distill_s = sum(stages_done.get(s, {}).get("seconds", 0.0)
+                        for s in ("calibrate", "distill", "recalibrate"))
+        finetune_s = sum(stages_done.get(s, {}).get("seconds", 0.0) for s in ("finetune", "final"))
+        entry = {
+            "provenance": PROVENANCE,
+            "command": " && ".join(dict.fromkeys(run.progress["commands"])),
+            "training_wall_time_s": {"distillation": round(distill_s, 1),
+                                     "fine_tuning": round(finetune_s, 1),
+                                     "stages": {k: round(v["seconds"], 1)
+                                                for k, v in stages_done.items()}},
+            "training_machine": f"{platform.machine()}, {os.cpu_count()} cores (shared), "
+                                f"torch threads {args.threads}",
+            "inference_ms": {k: round(v, 4) for k, v in latency.items() if k != "calls"},
+            "trained_from": final,
+        }
+        if args.smoke:
+            (run.dir / manifest.MANIFEST_NAME).unlink(missing_ok=True)
+            record_walk(entry, models_dir=run.dir)
+        else:
+            record_walk(entry)
+        print(f"exported {path} ({np.round(latency['p99_ms'], 3)} ms p99)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
