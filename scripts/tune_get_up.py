@@ -15,7 +15,7 @@ fall), so a search of a few hundred candidates takes minutes on one core. The be
 candidate is re-checked on ``--check-n`` fresh falls and written, with the command line,
 to ``--out``; paste its ``keyframes`` block into GetUpKeyframes' defaults.
 
-    python scripts/tune_get_up.py --generations 12 --popsize 10 --n 80 --seed 1000
+    python scripts/tune_get_up.py --start hand_set --generations 16 --popsize 10 --n 80
 """
 
 from __future__ import annotations
@@ -72,6 +72,7 @@ class Args:
     sigma: float = 0.15  # initial step size in the normalised [0, 1] search space
     check_n: int = 200  # fresh falls to re-check the best candidate on
     check_seed: int = 2000  # their seed
+    start: str = "current"  # start point: "current" (keyframes.GET_UP) or "hand_set"
     scene: str = "living_room"  # physics scene
     out: str = "runs/tune_get_up.json"  # where the result goes
 
@@ -166,7 +167,10 @@ class CMAES:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     rig = Rig(args.scene)
-    base = keyframes.GET_UP
+    if args.start not in ("current", "hand_set"):
+        print(f"--start {args.start!r}: use 'current' or 'hand_set'")
+        return 2
+    base = keyframes.GET_UP if args.start == "current" else keyframes.GET_UP_HAND_SET
     t0 = time.perf_counter()
     start = score(rig, base, args.n, args.seed)
     print(f"current keyframes: {start}")

@@ -249,6 +249,23 @@ def test_get_up_stands_from_random_falls_on_back_side_and_belly(physics):
     assert np.median(ok) * robot.CONTROL_DT < 4.0
 
 
+def test_get_up_frees_legs_pinned_under_the_trunk():
+    # Found by eval_skills.py --n 1000 --seed 5 (fall 189): belly-down with the front legs
+    # folded backwards under the body. Tucking never frees them; the roll after two failed
+    # stands does.
+    room = PhysicsCore(scene="living_room")
+    state = room.reset_fallen(np.random.default_rng([5, 189]))
+    assert state.projected_gravity[2] < -0.9
+    ex = SkillExecutorCore()
+    ex.recover()
+    stood = []
+    run_executor(room, ex, state, 400,
+                 lambda t, s, out: stood.append(standing(s)) or len(stood) > 30
+                 and all(stood[-25:]))
+    assert ex.get_up.righting_swings >= 1
+    assert len(stood) < 400 and all(stood[-25:])
+
+
 def test_get_up_is_deterministic(physics):
     runs = []
     for _ in range(2):

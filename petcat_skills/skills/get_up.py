@@ -8,7 +8,8 @@ at the projected gravity between phases and picks the next one:
     RIGHT  swing all four legs over the body toward the side that is down (the sign of
            projected gravity y); on the back, where no side is down, alternate sides
     FOLD   fold the legs back under the belly and let the trunk come to rest; then look again:
-           belly down -> TUCK, otherwise RIGHT again
+           belly down -> TUCK, otherwise RIGHT again (also belly down after two failed
+           stands: legs pinned under the trunk, which a roll frees)
     TUCK   settle into the folded belly pose (a safe, symmetric start for standing)
     STAND  ramp the folded pose to the standing pose; falling over on the way -> look again
     STANDING  hold the stand; ``done`` once upright and at rest for fall.STABLE_TICKS
@@ -32,6 +33,8 @@ from petcat_skills.skills.base import PoseRamp, Skill, SkillContext
 
 #: Largest joint tracking error (rad) that still counts as "in the standing pose".
 STAND_POSE_TOLERANCE = 0.3
+#: Failed stands from belly-down before a righting roll is used to free pinned legs.
+STAND_FAILURES_BEFORE_ROLL = 2
 
 
 class Phase(enum.Enum):
@@ -64,6 +67,7 @@ class GetUpSkill(Skill):
         self.phase = Phase.TUCK
         self.phase_tick = 0
         self.righting_swings = 0
+        self.failed_stands = 0
         self.history: list[tuple[int, str]] = []
         self._ramp: PoseRamp | None = None
         self._hold = 0
@@ -82,13 +86,20 @@ class GetUpSkill(Skill):
             else _PROGRESS[phase]
 
     def _choose(self, state: RobotState, start: np.ndarray) -> None:
-        """Look at the trunk and pick the next phase: tuck when belly-down, else right it."""
+        """Look at the trunk and pick the next phase: tuck when belly-down, else right it.
+
+        Belly-down after STAND_FAILURES_BEFORE_ROLL failed stands means legs pinned under the
+        trunk (measured: front legs folded backwards under the body, which tucking never
+        frees); a roll takes the weight off them, so that case gets a righting swing too.
+        """
         f = self.frames
         g = state.projected_gravity
-        if g[2] < f.belly_down_gravity_z:
+        pinned = self.failed_stands >= STAND_FAILURES_BEFORE_ROLL
+        if g[2] < f.belly_down_gravity_z and not pinned:
             self._enter(Phase.TUCK, start, np.asarray(f.tuck_pose), f.tuck_ramp_ticks,
                         f.tuck_hold_ticks, f.tuck_kp)
             return
+        self.failed_stands = 0
         side = roll_side(g, f.back_gravity_y)
         if side == 0:
             # Flat on the back: try the other side than last time (first try: right).
@@ -101,6 +112,7 @@ class GetUpSkill(Skill):
 
     def _on_activate(self, state: RobotState) -> None:
         self.righting_swings = 0
+        self.failed_stands = 0
         self.history = []
         self._last_side = 0
         self._stability.reset()
@@ -111,6 +123,7 @@ class GetUpSkill(Skill):
         assert self._ramp is not None, "activate() before step()"
         f = self.frames
         if self.phase in (Phase.STAND, Phase.STANDING) and fall.is_fallen(state):
+            self.failed_stands += 1
             self._done = False
             self._stability.reset()
             self._choose(state, self._ramp.target(self.phase_tick))
@@ -139,7 +152,9 @@ class GetUpSkill(Skill):
                 self._choose(state, here)
         elif self.phase == Phase.STAND:
             if fall.is_upright(state):
+                self.failed_stands = 0
                 self._enter(Phase.STANDING, here, here, 1, 0, f.stand_kp)
             else:
+                self.failed_stands += 1
                 self._choose(state, here)
         return cmd
