@@ -63,8 +63,16 @@ class PolicyMetadata:
                    if k not in raw]
         if missing:
             raise PolicyFormatError(f"{source}: metadata lacks field(s) {missing}")
+        if not isinstance(raw, dict):
+            raise PolicyFormatError(f"{source}: metadata is not a JSON object")
         meta = cls(**{k: v for k, v in raw.items() if k in known})
-        meta.validate(source)
+        try:
+            meta.validate(source)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, PolicyFormatError):
+                raise
+            raise PolicyFormatError(f"{source}: metadata has a field of the wrong type "
+                                    f"({exc})") from None
         return meta
 
     def validate(self, source: str = "policy") -> None:
@@ -82,9 +90,22 @@ class PolicyMetadata:
         if [list(x) for x in self.observation_layout] != [[a, b] for a, b in PROPRIO_LAYOUT]:
             fail("observation_layout", f"is {self.observation_layout}, the shared observation "
                  f"function builds {[[a, b] for a, b in PROPRIO_LAYOUT]}")
+        if not isinstance(self.skill, str) or not self.skill:
+            fail("skill", f"is {self.skill!r}, expected a skill name such as 'walk'")
+        if not isinstance(self.command_names, list) or not all(
+                isinstance(c, str) for c in self.command_names):
+            fail("command_names", f"is {self.command_names!r}, expected a list of names")
         k = len(self.command_names)
-        if len(self.command_low) != k or len(self.command_high) != k:
-            fail("command_low/command_high", f"must have {k} entries like command_names")
+        for name in ("command_low", "command_high"):
+            arr = _numeric(getattr(self, name))
+            if arr is None or arr.shape != (k,) or not np.all(np.isfinite(arr)):
+                fail(name, f"must be {k} finite numbers like command_names")
+        if np.any(np.asarray(self.command_low, float) > np.asarray(self.command_high, float)):
+            fail("command_low", "exceeds command_high")
+        if not isinstance(self.action_scale, (int, float)) or isinstance(self.action_scale, bool):
+            fail("action_scale", f"is {self.action_scale!r}, expected a number")
+        if not isinstance(self.control_dt, (int, float)) or isinstance(self.control_dt, bool):
+            fail("control_dt", f"is {self.control_dt!r}, expected a number")
         if abs(self.control_dt - robot.CONTROL_DT) > 1e-9:
             fail("control_dt", f"is {self.control_dt}, the executor runs at {robot.CONTROL_DT}")
         for name, values, lo, hi in (
@@ -92,13 +113,25 @@ class PolicyMetadata:
             ("kp", self.kp, np.zeros(n), np.full(n, robot.KP_MAX)),
             ("kd", self.kd, np.zeros(n), np.full(n, robot.KD_MAX)),
         ):
-            arr = np.asarray(values, dtype=np.float64)
+            arr = _numeric(values)
+            if arr is None:
+                fail(name, f"is {values!r}, expected {n} numbers")
             if arr.shape != (n,):
                 fail(name, f"has shape {arr.shape}, expected ({n},)")
             if not np.all(np.isfinite(arr)) or np.any(arr < lo) or np.any(arr > hi):
                 fail(name, "has values outside the contract's limits")
         if not (0.0 < self.action_scale <= 2.0):
             fail("action_scale", f"is {self.action_scale}, expected (0, 2]")
+
+
+def _numeric(values: object) -> np.ndarray | None:
+    """``values`` as a float64 array, or None when it is not numeric."""
+    if isinstance(values, (str, bytes)):
+        return None
+    try:
+        return np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
 
 
 def export_policy(module: object, metadata: PolicyMetadata, path: pathlib.Path) -> None:
@@ -125,7 +158,13 @@ class LoadedPolicy:
         self.kd = np.asarray(metadata.kd, dtype=np.float64)
         self.command_low = np.asarray(metadata.command_low, dtype=np.float64)
         self.command_high = np.asarray(metadata.command_high, dtype=np.float64)
-        probe = self.act(np.zeros(metadata.observation_size, dtype=np.float32))
+        try:
+            probe = self.act(np.zeros(metadata.observation_size, dtype=np.float32))
+        except RuntimeError as exc:
+            raise PolicyFormatError(
+                f"{source}: policy does not accept the {metadata.observation_size}-dim "
+                f"observation its metadata describes ({str(exc).splitlines()[-1]})"
+            ) from None
         if probe.shape != (robot.NUM_JOINTS,):
             raise PolicyFormatError(
                 f"{source}: policy returns {probe.shape} actions for the "
