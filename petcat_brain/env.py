@@ -42,6 +42,7 @@ from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from petcat_brain import rewards
 from petcat_brain.brain_core import BrainConfig, BrainCore, Decision
@@ -214,6 +215,7 @@ class BrainEnv(gym.Env):
             self.np_random.integers(2**31 - 1))
         ep = self.episode_seed
         self._rng = np.random.default_rng([ep, 1])  # spawn + ball rolls
+        self._icm_rng = np.random.default_rng([ep, 3])  # ICM minibatches
         self.core.config = replace(cfg.brain, seed=ep)
         self.core.reset(ep)
         self.physics.rng = np.random.default_rng([ep, 2])
@@ -423,9 +425,14 @@ class BrainEnv(gym.Env):
         return {"model": self.icm.state_dict(), "optimizer": self.icm.optimizer.state_dict()}
 
     def load_icm_state(self, state: dict) -> None:
+        """Restore the ICM (and its optimiser, else a fresh one); forget past transitions."""
         self.icm.load_state_dict(state["model"])
         if "optimizer" in state:
             self.icm.optimizer.load_state_dict(state["optimizer"])
+        else:
+            lr = self.icm.optimizer.param_groups[0]["lr"]
+            self.icm.optimizer = torch.optim.Adam(self.icm.parameters(), lr=lr)
+        self._icm_buffer.clear()
 
     @property
     def episode_start(self) -> float:

@@ -1,9 +1,11 @@
 """Mean episode reward of brain policies in the brain env, on common seeds.
 
 Each policy plays the same episodes (same spawn, ball rolls, mood path and mode sequence
-seeds) through the same masks, and every episode scores its reward with the same frozen
-curiosity model (the ICM as training left it), so the comparison is paired and the reward
-function does not drift while it is measured.
+seeds) through the same masks, so the comparison is paired. Every episode starts the
+curiosity model from the state training left it in; by default it then learns online from
+the episode, exactly as the reward is computed in training (a frozen ICM would favour
+whatever policy it was NOT fitted to: the trained policy's own transitions are the ones it
+predicts best).
 """
 
 from __future__ import annotations
@@ -33,7 +35,11 @@ class EpisodeResult:
     outcomes: dict[str, int]
 
 
-def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int) -> EpisodeResult:
+def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int,
+                icm_state: dict | None = None) -> EpisodeResult:
+    """One episode; the ICM starts from ``icm_state`` when given (then learns as configured)."""
+    if icm_state is not None:
+        env.load_icm_state(icm_state)
     obs, _ = env.reset(seed=seed)
     env.outcomes.clear()
     total, steps, done = 0.0, 0, False
@@ -49,14 +55,14 @@ def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int) -> EpisodeResult:
 
 
 def evaluate(policies: dict[str, BrainPolicy], seeds: list[int], config: BrainEnvConfig,
-             icm_state: dict | None) -> dict[str, list[EpisodeResult]]:
-    """Every policy on every seed, one env per policy with the same frozen ICM."""
+             icm_state: dict | None, icm_learning: bool = True) -> dict[str, list[EpisodeResult]]:
+    """Every policy on every seed. Each episode starts its ICM from ``icm_state`` (the state
+    training ended in); with ``icm_learning`` it then learns from that episode's transitions
+    as in training, else it stays frozen."""
     results: dict[str, list[EpisodeResult]] = {}
     for name, policy in policies.items():
-        env = BrainEnv(replace(config, icm_learning=False))
-        if icm_state is not None:
-            env.load_icm_state(icm_state)
-        results[name] = [run_episode(env, policy, s) for s in seeds]
+        env = BrainEnv(replace(config, icm_learning=icm_learning))
+        results[name] = [run_episode(env, policy, s, icm_state) for s in seeds]
     return results
 
 
@@ -107,7 +113,8 @@ def format_table(summary: dict[str, dict]) -> str:
 
 
 def save_icm(state: dict, path: pathlib.Path) -> None:
-    torch.save({"model": state["model"]}, path)
+    """ICM weights and optimiser state (tensors and numbers only: loads with weights_only)."""
+    torch.save({"model": state["model"], "optimizer": state["optimizer"]}, path)
 
 
 def load_icm(models_dir: pathlib.Path = manifest.MODELS_DIR) -> dict:

@@ -12,7 +12,8 @@ chosen budget and its measurement are written into the manifest entry.
 Outputs in ``run_dir``: ``episodes.csv`` (every finished episode), ``ppo.csv`` (PPO losses
 per update), ``checkpoints/`` (model + ICM + progress, resumable), ``learning_curve.png``,
 ``eval.json`` (trained vs uniform-random on common seeds). Unless ``--no-install``, the model
-and its frozen ICM are copied to ``models/`` and recorded in models/MANIFEST.json.
+and the ICM state training ended in (where every evaluation episode starts its curiosity
+model) are copied to ``models/`` and recorded in models/MANIFEST.json.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ class Args:
     install: bool = True  # copy the model to models_dir and record it in the manifest
     models_dir: str = str(manifest.MODELS_DIR)
     torch_threads: int = 1  # the machine is shared; PPO on a 64x64 MLP needs no more
+    max_train_minutes: float = 0.0  # >0: stop at the first step after this much wall time
     smoke: bool = False  # tiny run of the whole pipeline (CI); never installs into models/
 
 
@@ -137,6 +139,7 @@ class Progress:
         self.t0 = time.perf_counter()
         self.last_ckpt = start_step
         self.recent: list[float] = []
+        self.stopped_by_wall_limit = False
         mode = "a" if start_step > 0 else "w"
         self._episodes = open(run_dir / "episodes.csv", mode, newline="")
         self._ep_writer = csv.writer(self._episodes)
@@ -165,6 +168,10 @@ class Progress:
                         progress.episode(self.num_timesteps, info)
                 if self.num_timesteps - progress.last_ckpt >= progress.args.checkpoint_every:
                     progress.checkpoint(self.model, self.num_timesteps)
+                limit = progress.args.max_train_minutes * 60.0
+                if limit > 0 and progress.wall() >= limit:
+                    progress.stopped_by_wall_limit = True
+                    return False
                 return True
 
             def _on_rollout_start(self) -> None:
@@ -316,6 +323,7 @@ def train(args: Args) -> dict:
         "train_wall_s": round(train_wall, 1),
         "env_steps_per_s": round(env_steps / max(train_wall, 1e-9), 2),
         "eval_wall_s": round(eval_wall, 1),
+        "stopped_by_wall_limit": progress.stopped_by_wall_limit,
         "skills_installed": skills,
         "eval": {"seeds": [seeds[0], seeds[-1]], "episode_decisions": args.episode_decisions,
                  **summary},
@@ -344,14 +352,16 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
         "kind": "stable-baselines3 PPO (MlpPolicy), Discrete(5) over the 15-dim brain obs",
         "env_steps": report["env_steps"], "train_wall_s": report["train_wall_s"],
         "env_steps_per_s": report["env_steps_per_s"], "hyperparameters": hyper,
+        "stopped_by_wall_limit": report["stopped_by_wall_limit"],
         "eval": report["eval"], "eval_wall_s": report["eval_wall_s"],
         "eval_command": "python scripts/eval_brain.py",
         "budget": BUDGET_NOTE,
     }, models_dir=models_dir)
     manifest.record(ICM_MODEL, {
         **common,
-        "kind": "torch state_dict of petcat_brain.rewards.ICM (weights only), as training "
-                f"left it; the frozen curiosity model of the evaluation of {BRAIN_MODEL}",
+        "kind": "torch state_dicts of petcat_brain.rewards.ICM and its Adam optimiser "
+                f"(tensors only) as training left them; every evaluation episode of "
+                f"{BRAIN_MODEL} starts its curiosity model here",
     }, models_dir=models_dir)
     print(f"installed {models_dir / BRAIN_MODEL} and {models_dir / ICM_MODEL}", flush=True)
 

@@ -2,8 +2,9 @@
 """Trained brain vs a uniform-random policy through the same masks: mean episode reward.
 
 Both play the same seeded episodes of the training env (same spawn, ball rolls, mood and
-mode streams), scored by the same frozen curiosity model (models/brain_icm.pt, as training
-left it). Prints a table and writes JSON.
+mode streams); every episode starts the curiosity model from models/brain_icm.pt (the state
+training ended in) and lets it learn online as in training (``--frozen-icm``: keep it fixed).
+Prints a table and writes JSON.
 
     python scripts/eval_brain.py                       # 8 episodes, seeds 100000..100007
     python scripts/eval_brain.py --episodes 16 --seed 200000
@@ -33,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=100_000, help="episode i uses seed + i")
     p.add_argument("--episode-decisions", type=int, default=128)
     p.add_argument("--models-dir", default=str(manifest.MODELS_DIR))
+    p.add_argument("--frozen-icm", action="store_true", help="do not let the ICM learn")
     p.add_argument("--out", default="runs/brain_eval.json")
     args = p.parse_args(argv)
     models_dir = pathlib.Path(args.models_dir)
@@ -46,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     config = BrainEnvConfig(max_decisions=args.episode_decisions, models_dir=models_dir)
     t0 = time.perf_counter()
     results = evaluate({"uniform-random": RandomPolicy(args.seed),
-                        "trained": SB3Policy(model, seed=args.seed)}, seeds, config, icm)
+                        "trained": SB3Policy(model, seed=args.seed)}, seeds, config, icm,
+                       icm_learning=not args.frozen_icm)
     summary = summarize(results)
     print(format_table(summary))
     print(f"({len(seeds)} episodes x {args.episode_decisions} decisions per policy, "

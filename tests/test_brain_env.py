@@ -222,16 +222,29 @@ def test_the_ball_gets_rolled_and_play_can_pay(tmp_path):
     assert max(plays) > 0.0
 
 
+def flip_over(env: BrainEnv) -> None:
+    """Put the robot on its back where it stands, without touching the sim clock."""
+    import mujoco
+
+    ph = env.physics
+    adr = ph.model.joint("base").qposadr[0]
+    ph.data.qpos[adr + 2] = 0.3
+    ph.data.qpos[adr + 3:adr + 7] = (0.0, 1.0, 0.0, 0.0)  # rolled 180 degrees
+    mujoco.mj_forward(ph.model, ph.data)
+    env.state = ph.state()
+
+
 def test_no_decision_while_get_up_runs(tmp_path):
-    env = short_env(tmp_path, max_decisions=None, record=True)
+    # A 0.5 s period makes decisions fall due while get_up (about 1.4 s) is still running.
+    env = short_env(tmp_path, max_decisions=None, record=True,
+                    brain=BrainConfig(decision_period=0.5))
     env.reset(seed=0)
-    env.state = env.physics.reset_fallen(np.random.default_rng(1))
+    flip_over(env)
     info = env.step(int(SkillId.STAY))[4]
     assert "get_up" in [s for _, s in env.log.skill_switches]
     assert env.log.skipped_for_get_up >= 1
-    assert info["period"] > PERIOD_HIGH_S  # the step waited for get_up to finish
-    assert info["active_skill"] != "get_up"
-
+    assert info["period"] >= 1.0 - 1e-9  # the step waited through skipped decisions
+    assert info["active_skill"] != "get_up" and len(env.log.decisions) == 1
 
 # --------------------------------------------------------------------------- training
 
@@ -303,3 +316,21 @@ def test_rollout_script_writes_json(tmp_path, monkeypatch):
     data = json.loads(out.read_text())
     assert data["rollouts"][0]["seed"] == 2 and data["variants"] == ["full"]
     assert "checks" in data["rollouts"][0]
+
+
+def test_evaluation_episodes_are_paired_and_independent_of_order(tmp_path):
+    from petcat_brain.evaluate import evaluate, summarize
+
+    env = short_env(tmp_path)
+    state = env.icm_state()
+    config = BrainEnvConfig(models_dir=tmp_path, max_decisions=5)
+    policies = {"random": RandomPolicy(4), "lie": Always(SkillId.LIE_BELLY)}
+    ab = evaluate(policies, [11, 12], config, state)
+    policies["random"] = RandomPolicy(4)
+    ba = evaluate({"random": RandomPolicy(4), "lie": Always(SkillId.LIE_BELLY)}, [12, 11],
+                  config, state)
+    assert ab["lie"][0].reward == ba["lie"][1].reward  # the ICM restarts every episode
+    assert ab["lie"][1].reward == ba["lie"][0].reward
+    summary = summarize(ab)
+    assert summary["lie"]["paired_diff_vs_random"]["mean"] == pytest.approx(
+        np.mean([b.reward - a.reward for a, b in zip(ab["random"], ab["lie"], strict=True)]))
