@@ -40,6 +40,7 @@ from __future__ import annotations
 import collections
 import math
 import pathlib
+import signal
 import struct
 import time
 from collections.abc import Callable
@@ -63,7 +64,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String, UInt8
 from std_srvs.srv import Trigger
 
-from petcat_msgs_py import codec, manifest, qos, topics
+from petcat_msgs_py import codec, manifest, qos, robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.types import RobotState, SkillId
@@ -422,15 +423,27 @@ class SkillExecutorNode(Node):
                       "executor needs them from the same instant")
 
     # ------------------------------------------------------------------ output
+    def _send(self, publisher: object, msg: object) -> bool:
+        """Publish; False (nothing sent) once the context is shut down: SIGINT shuts it down
+        while the executor may still hold a queued state callback."""
+        try:
+            publisher.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            return False
+        return True
+
     def _publish(self, out: ExecutorOutput) -> None:
-        self._pub_command.publish(codec.encode_motor_command(out.command))
+        if not self._send(self._pub_command, codec.encode_motor_command(out.command)):
+            return
         self.counts["commands_published"] += 1
         for warning in out.warnings:
             self.get_logger().warning(warning)
         if out.active_skill != self.active_skill:
             self.get_logger().info(f"active skill {self.active_skill or '-'} -> "
                                    f"{out.active_skill} (requested {out.requested_skill})")
-            self._pub_active.publish(codec.encode_string(out.active_skill))
+            self._send(self._pub_active, codec.encode_string(out.active_skill))
             self.active_skill = out.active_skill
         if out.error is not None:
             now = time.monotonic()
@@ -537,16 +550,28 @@ class SkillExecutorNode(Node):
     def publish_diagnostics(self) -> None:
         level, message, values = self.status()
         stamp = self.get_clock().now().nanoseconds * 1e-9
-        self._pub_diag.publish(build_diagnostic_array(
+        self._send(self._pub_diag, build_diagnostic_array(
             NODE_NAME, stamp, level, message, values, self.rejections))
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the skill executor until interrupted; exit status (2 for a bad parameter)."""
+    """Run the skill executor until SIGINT or SIGTERM; exit status (2 for a bad parameter)."""
     from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args)
+    # Our own signal handling: rclpy's shuts the context down at once, under callbacks the
+    # executor still runs, so the last ticks would fail to publish. Here a signal ends the
+    # spin loop and the node is torn down after it.
+    stop = {"signal": None}
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: SkillExecutorNode | None = None
+    executor = None
     try:
         try:
             node = SkillExecutorNode()
@@ -555,12 +580,18 @@ def main(args: list[str] | None = None) -> int:
             return 2
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok():
+        while stop["signal"] is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        executor.shutdown()
+        if stop["signal"] is not None:
+            node.get_logger().info(
+                f"stopping on {signal.Signals(stop['signal']).name} after "
+                f"{node.core.stats.ticks} ticks; the robot's watchdog damps in "
+                f"{robot.WATCHDOG_TIMEOUT * 1e3:.0f} ms without commands")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
