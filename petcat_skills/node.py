@@ -77,8 +77,6 @@ STATE_TYPES: dict[str, type] = {
     topics.IMU: Imu,
     topics.ODOM: Odometry,
 }
-#: A state stamped this much (ns) before a tick is due still ticks (driver stamp jitter).
-TICK_TOLERANCE_NS = 1_000_000
 #: Ticks whose state-to-command latency /diagnostics summarises.
 LATENCY_WINDOW = 500
 #: While stale, the error is logged again this often (s).
@@ -146,16 +144,37 @@ class TickGrid:
     """Realtime tick schedule in robot-state time: the first fresh state at or after each
     multiple of the control period ticks. Anchored to multiples of the period (not to the
     first tick), so it realigns by itself after a gap, and which states tick is predictable
-    (with the sim at 250 Hz: the states stamped at whole multiples of 20 ms)."""
+    (with the sim at 250 Hz: the states stamped at whole multiples of 20 ms).
 
-    def __init__(self, period_ns: int, tolerance_ns: int = TICK_TOLERANCE_NS) -> None:
+    A state up to half a state period early (at most a quarter control period) still
+    ticks, so a 50 Hz driver with a few ms of stamp jitter is not ticked at 25 Hz; the
+    state period is estimated from the stamps (``observe``)."""
+
+    def __init__(self, period_ns: int) -> None:
         self.period_ns = int(period_ns)
-        self.tolerance_ns = int(tolerance_ns)
+        self.max_tolerance_ns = self.period_ns // 4
+        self.state_period_ns: float | None = None
+        """running estimate of the robot-state period (ns)"""
         self.next_due: int | None = None
         self.last: int | None = None
+        self._previous: int | None = None
 
     def reset(self) -> None:
-        self.next_due = self.last = None
+        self.next_due = self.last = self._previous = None
+
+    def observe(self, stamp_ns: int) -> None:
+        """Every fresh robot state, ticked or not."""
+        if self._previous is not None and stamp_ns > self._previous:
+            step = stamp_ns - self._previous
+            old = self.state_period_ns
+            self.state_period_ns = float(step) if old is None else 0.9 * old + 0.1 * step
+        self._previous = stamp_ns
+
+    @property
+    def tolerance_ns(self) -> int:
+        if self.state_period_ns is None:
+            return 0
+        return min(self.max_tolerance_ns, int(self.state_period_ns) // 2)
 
     def regressed(self, stamp_ns: int) -> bool:
         """Robot time went backwards (a sim reset): the schedule must restart."""
@@ -295,6 +314,7 @@ class SkillExecutorNode(Node):
                 f"robot state time went back from {self._grid.last * 1e-9:.3f} to "
                 f"{stamp * 1e-9:.3f} s (sim reset?): restarting the tick schedule")
             self._grid.reset()
+        self._grid.observe(stamp)
         if not self._grid.due(stamp):
             self._mark_fresh(time.monotonic())  # decoded lazily: only ticked states
             return

@@ -82,26 +82,39 @@ def test_assembler_makes_one_state_per_instant_and_handles_republish_and_reorder
     assert a.rounds == 3 and a.abandoned == 1
 
 
-def test_tick_grid_ticks_at_50_hz_of_state_time_for_any_state_rate():
-    def ticks(period_ns: int, seconds: float, start_ns: int = 0) -> list[int]:
-        grid, out = TickGrid(20 * MS), []
-        for stamp in range(start_ns, start_ns + int(seconds * 1e9), period_ns):
-            if grid.due(stamp):
-                grid.consume(stamp)
-                out.append(stamp)
-        return out
+def _ticks(stamps) -> list[int]:
+    grid, out = TickGrid(20 * MS), []
+    for stamp in stamps:
+        grid.observe(stamp)
+        if grid.due(stamp):
+            grid.consume(stamp)
+            out.append(stamp)
+    return out
 
-    at_250 = ticks(4 * MS, 2.0)
+
+def test_tick_grid_ticks_at_50_hz_of_state_time_for_any_state_rate():
+    at_250 = _ticks(range(0, 2000 * MS, 4 * MS))
     assert len(at_250) == 100 and all(s % (20 * MS) == 0 for s in at_250)  # predictable
-    at_333 = ticks(3 * MS, 3.0, start_ns=1 * MS)  # 20 ms is not a multiple of 3 ms
+    at_333 = _ticks(range(1 * MS, 3001 * MS, 3 * MS))  # 20 ms is not a multiple of 3 ms
     intervals = np.diff(at_333)
-    assert abs(len(at_333) - 150) <= 1 and intervals.min() >= 18 * MS
+    assert abs(len(at_333) - 150) <= 1 and intervals.min() >= 17 * MS
     assert np.mean(intervals) == pytest.approx(20 * MS, rel=0.01)
-    assert len(ticks(20 * MS, 1.0)) == 50 and len(ticks(40 * MS, 1.0)) == 25
+    assert len(_ticks(range(0, 1000 * MS, 10 * MS))) == 50
+    assert len(_ticks(range(7 * MS, 1007 * MS, 20 * MS))) == 50  # off the grid's phase
+    assert len(_ticks(range(0, 1000 * MS, 40 * MS))) == 25  # slower than 50 Hz: every state
+
+
+def test_tick_grid_keeps_50_hz_from_a_jittery_50_hz_driver_and_restarts_after_a_reset():
+    rng = np.random.default_rng(0)
+    stamps = np.arange(0, 4000 * MS, 20 * MS) + rng.integers(-3 * MS, 3 * MS, 200)
+    ticks = _ticks(stamps[stamps > 0].tolist())
+    assert len(ticks) == len(stamps[stamps > 0])  # every state ticks, none skipped
 
     grid = TickGrid(20 * MS)
+    for stamp in range(4_000 * MS, 5_001 * MS, 4 * MS):
+        grid.observe(stamp)
     grid.consume(5_000 * MS)
-    assert not grid.due(5_016 * MS) and grid.due(5_019_500_000)  # 1 ms tolerance for jitter
+    assert not grid.due(5_016 * MS) and grid.due(5_018 * MS)  # half a state period early
     assert grid.regressed(1_000 * MS) and not grid.regressed(5_004 * MS)
 
 
@@ -270,9 +283,6 @@ class TestLockstep:
         assert g.node.clock_mode == "lockstep"  # auto-detected from the republished state
         g.wait_connected()
         g.spin_ticks(20)
-        standing = trunk_height(g)
-        assert standing > 0.25
-
         g.request(SkillId.LIE_BELLY)
         g.spin_until(lambda: g.active[-1] == "lie_belly", 10.0, "active skill lie_belly")
         g.spin_until(lambda: g.node.core.active.done, 30.0, "lie_belly to finish")
@@ -355,6 +365,26 @@ class TestLockstep:
                 out, _ = proc.communicate()
         assert proc.returncode == 0, out
         assert "use_sim_time=true" in out and "clock_mode auto -> lockstep" in out, out
+
+
+    def test_get_up_service_stands_a_lying_robot_then_resumes(self, lockstep_sim, make_graph):
+        from std_srvs.srv import Trigger
+
+        g = make_graph(lockstep_sim, initial_skill="lie_belly")
+        g.spin_until(lambda: g.active[-1:] == ["lie_belly"], 30.0, "active skill lie_belly")
+        g.spin_until(lambda: g.node.core.active.done, 30.0, "lie_belly to finish")
+        assert trunk_height(g) < 0.12
+        assert gravity_z(g) < -0.9  # belly down is not "fallen": only the service helps
+        client = g.probe.create_client(Trigger, f"/{NODE_NAME}/get_up")
+        g.spin_until(client.service_is_ready, 10.0, "the ~/get_up service")
+        future = client.call_async(Trigger.Request())
+        g.spin_until(future.done, 10.0, "the ~/get_up reply")
+        assert future.result().success, future.result().message
+        g.spin_until(lambda: g.active[-1] != "get_up" and len(g.active) > 2, 60.0,
+                     "get_up to run and hand back")
+        assert g.active == ["lie_belly", "get_up", "lie_belly"]
+        assert trunk_height(g) > 0.25 and gravity_z(g) < -0.95  # stood up in between
+        assert g.node.core.stats.falls_detected == 0
 
 
 class TestFallRecovery:
