@@ -67,7 +67,7 @@ from std_srvs.srv import Trigger
 from petcat_msgs_py import codec, manifest, qos, robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.types import RobotState, SkillId
+from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore
 from petcat_skills.params import NOMINAL_RATE_HZ, ConfigError, ExecutorConfig
 
@@ -232,6 +232,8 @@ class SkillExecutorNode(Node):
         self._message_at = -math.inf  # steady time of the last robot state message
         self._stale = False
         self._stale_logged_at = -math.inf
+        self.last_tick_error = ""
+        self._tick_errors_reported = 0
 
         self._pub_command = self.create_publisher(Float64MultiArray, topics.MOTOR_COMMAND,
                                                   qos.COMMAND)
@@ -360,9 +362,25 @@ class SkillExecutorNode(Node):
             return False
         self._mark_fresh(now)
         self._tick_stamp = stamp
-        self._publish(self.core.tick(now))
+        self._tick(now)
         self.latencies.append(time.perf_counter() - received)
         return True
+
+    def _tick(self, now: float) -> None:
+        """One core tick, published. A bug in a skill must not leave the robot on its last
+        command or kill the node: it is logged, counted, and answered with damping."""
+        try:
+            out = self.core.tick(now)
+        except Exception as exc:  # noqa: BLE001 - the safety net for the unexpected
+            self.counts["tick_errors"] += 1
+            self.last_tick_error = f"{type(exc).__name__}: {exc}"
+            self.get_logger().error(f"skill tick failed ({self.last_tick_error}); sending "
+                                    "damping. This is a bug: please report it",
+                                    throttle_duration_sec=5.0)
+            q = None if self.core.state is None else self.core.state.joints.position
+            self._send(self._pub_command, codec.encode_motor_command(MotorCommand.damping(q)))
+            return
+        self._publish(out)
 
     def _decode_round(self, stamp: int) -> RobotState | None:
         msgs = {}
@@ -418,7 +436,7 @@ class SkillExecutorNode(Node):
             self._stale = True
             self.counts["stale_episodes"] += 1
         if self.clock_mode == "realtime":
-            self._publish(self.core.tick(now))
+            self._tick(now)
             return
         if entering or now - self._stale_logged_at >= STALE_LOG_PERIOD:
             self._stale_logged_at = now
@@ -563,6 +581,11 @@ class SkillExecutorNode(Node):
                 level = Level.WARN
                 message += (f"; policy not installed: {', '.join(missing)} (requests for it "
                             "hold stay)")
+        errors = self.counts["tick_errors"]
+        if errors > self._tick_errors_reported:
+            level = Level.ERROR
+            message += f"; {errors} skill ticks failed (last: {self.last_tick_error})"
+            self._tick_errors_reported = errors
         if self.rejections.total:
             message += f"; {self.rejections.total} messages rejected"
         return level, message, values

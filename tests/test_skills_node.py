@@ -387,6 +387,34 @@ class TestLockstep:
         assert g.node.core.stats.falls_detected == 0
 
 
+    def test_a_failing_skill_tick_sends_damping_and_the_node_survives(self, lockstep_sim,
+                                                                       make_graph):
+        g = make_graph(lockstep_sim)
+        g.record_commands()
+        g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
+        g.spin_until(lambda: len(g.commands) > 5, 10.0, "commands")
+        stay = g.node.core.active
+        healthy_step = stay.step
+
+        def broken_step(*args, **kwargs):
+            raise IndexError("a bug in a skill")
+
+        stay.step = broken_step
+        try:
+            g.spin_until(lambda: g.node.counts["tick_errors"] >= 3, 10.0, "failing ticks")
+            n = len(g.commands)
+            g.spin_until(lambda: len(g.commands) >= n + 3, 10.0, "commands while failing")
+            assert all(np.all(c.kp == 0) and np.all(c.kd > 0) for _, c in g.commands[n:])
+            report = g.next_report()
+            assert report.level == Level.ERROR and "IndexError: a bug in a skill" in \
+                report.message, report
+        finally:
+            stay.step = healthy_step
+        g.spin_until(lambda: np.any(g.commands[-1][1].kp > 0), 10.0, "stiff commands again")
+        g.next_report()  # may still count failures from before the repair
+        assert g.next_report().level == Level.OK
+
+
 class TestFallRecovery:
     def test_get_up_from_the_back_then_the_requested_skill(self, fallen_lockstep_sim,
                                                             make_graph):
