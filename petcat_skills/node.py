@@ -25,8 +25,10 @@ Requests: ``/petcat/skill`` (UInt8 id, HOLD keeps the active skill), ``/petcat/g
 (PointStamped in odom), ``/cmd_vel`` (Twist), ``/petcat/mode`` (latched String). Bad ones are
 counted per topic and reason on /diagnostics, logged once a second at most, and ignored.
 Publishes ``/petcat/motor_command`` (command QoS), ``/petcat/active_skill`` (latched, on
-change) and ``/diagnostics``. Service ``~/get_up`` runs get_up now (for a tangled robot
-the tilt test does not call fallen).
+change) and ``/diagnostics`` (active and requested skill, clock mode, stale state, falls,
+recoveries, missing policies, rejections per topic and reason, state-to-command latency).
+A skill tick that raises is answered with damping and reported, not a dead node. Service
+``~/get_up`` runs get_up now (for a tangled robot the tilt test does not call fallen).
 
 The core's clock is the steady clock (stale detection must run when the robot's time
 stops); the node clock (sim time with ``use_sim_time``) only stamps /diagnostics.
