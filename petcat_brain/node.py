@@ -23,27 +23,13 @@ import collections
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
-    ParameterException,
-)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -51,19 +37,22 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float32MultiArray, String, UInt8
 from visualization_msgs.msg import MarkerArray
 
-from petcat_brain.brain_core import POLICY_KINDS, BrainConfig, BrainCore, Decision, load_policy
-from petcat_brain.decision import FIXED_PERIOD_RANGE, STOCHASTIC, parse_decision_period
+from petcat_brain.brain_core import BrainConfig, BrainCore, Decision, load_policy
 from petcat_brain.observation import ObservationInputs
+from petcat_brain.params import BrainParams
 from petcat_msgs_py import codec, qos, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.entities import decode_entities
 from petcat_msgs_py.errors import ContractError, UnknownIdError
 from petcat_msgs_py.manifest import ModelIntegrityError
-from petcat_msgs_py.types import ACTIVE_SKILLS, MOOD_LABELS, BaseSample, Mode, Mood
+from petcat_msgs_py.params import ConfigError
+from petcat_msgs_py.ros_main import run_node
+from petcat_msgs_py.ros_params import declare_parameters
+from petcat_msgs_py.types import ACTIVE_SKILLS, MOOD_LABELS, BaseSample, Mood
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
 from petcat_skills.fall import FALLEN_GRAVITY_Z
 
-NODE_NAME = "brain"
+NODE_NAME = BrainParams.node_name
 GET_UP = "get_up"
 #: A play target not heard from for this long (node clock) is no longer seen.
 PLAY_TARGET_TIMEOUT_S = 1.0
@@ -74,90 +63,11 @@ DIAGNOSTICS_PERIOD_S = 1.0
 HISTORY = 1000
 
 
-class ConfigError(ValueError):
-    """A parameter value the brain cannot run with."""
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    default: object
-    doc: str
-    read_only: bool = True
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] | None = None
-    dynamic_typing: bool = False
-
-    def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(name=self.name, description=self.doc, read_only=self.read_only,
-                                dynamic_typing=self.dynamic_typing)
-        if isinstance(self.default, bool):
-            d.type = ParameterType.PARAMETER_BOOL
-        elif isinstance(self.default, int):
-            d.type = ParameterType.PARAMETER_INTEGER
-            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high),
-                                            step=0)]
-        elif isinstance(self.default, float):
-            d.type = ParameterType.PARAMETER_DOUBLE
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(self.low), to_value=float(self.high), step=0.0)]
-        else:
-            d.type = ParameterType.PARAMETER_STRING
-            if self.choices:
-                d.additional_constraints = "one of: " + ", ".join(self.choices)
-        return d
-
-
-_MODES_OR_EMPTY = ("", *(m.value for m in Mode))
-PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("seed", 0, "seed of every random stream of the brain (mood, modes, masks, "
-              "goals, periods, random policy)", low=0, high=2**31 - 1),
-    ParamSpec("attractor_enabled", True, "false: no modes and no skill masks (ablation "
-              "'attractors off'); /petcat/mode is then not published"),
-    ParamSpec("mood_enabled", True, "false: mood held at zero (ablation 'no mood')"),
-    ParamSpec("decision_period", STOCHASTIC, "'stochastic' (T ~ U(1.5, 4.0) s) or a fixed "
-              f"period in seconds (string or number), in [{FIXED_PERIOD_RANGE[0]}, "
-              f"{FIXED_PERIOD_RANGE[1]}]; applies from the next decision",
-              read_only=False, dynamic_typing=True),
-    ParamSpec("forced_mode", "", "pin the attractor to a mode (e.g. PLAYING); '' = free",
-              read_only=False, choices=_MODES_OR_EMPTY),
-    ParamSpec("initial_mode", "", "mode at start; '' = sampled from the mood softmax",
-              choices=_MODES_OR_EMPTY),
-    ParamSpec("policy", "auto", "auto: models/brain.zip if it verifies against the manifest, "
-              "else uniform-random (with a warning); trained: fail without it; random",
-              choices=POLICY_KINDS),
-    ParamSpec("mood_rate_hz", 5.0, "rate of /petcat/mood (node clock)", low=1.0, high=10.0),
-)
-
-
-# decision_period takes "stochastic" or a number, so `ros2 param set /brain decision_period
-# 2.0` (which sends a double) works as well as the string form.
-_PARAMETER_TYPES = {
-    "decision_period": (Parameter.Type.STRING, Parameter.Type.DOUBLE, Parameter.Type.INTEGER),
-}
-
-
-def check_policy_kind(value: object) -> str:
-    if value not in POLICY_KINDS:
-        raise ValueError(f"policy {value!r} is not one of {POLICY_KINDS}")
-    return str(value)
-
-
-def parse_mode_parameter(name: str, value: str) -> Mode | None:
-    """'' -> None, 'playing' -> Mode.PLAYING; ValueError naming the valid modes otherwise."""
-    if not str(value).strip():
-        return None
-    try:
-        return Mode.parse(value)
-    except UnknownIdError as exc:
-        raise ValueError(f"{name}: {exc}; or '' for none") from None
-
-
 class BrainNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        values = self._declare_parameters()
+        self.params = declare_parameters(self, BrainParams)
+        p = self.params
         self.rejections = RejectionCounter()
         self.counts: collections.Counter = collections.Counter()
         self.decision_periods: collections.deque[float] = collections.deque(maxlen=HISTORY)
@@ -166,18 +76,18 @@ class BrainNode(Node):
         """node-clock times of the published decisions"""
         self.last_decision: Decision | None = None
 
-        policy, warning = load_policy(values["policy"], seed=values["seed"])
+        policy, warning = load_policy(p.policy, seed=p.seed)
         self.policy_warning = warning
         if warning:
             self.get_logger().warning(warning)
         self.core = BrainCore(
             BrainConfig(
-                seed=values["seed"],
-                attractor_enabled=values["attractor_enabled"],
-                mood_enabled=values["mood_enabled"],
-                decision_period=parse_decision_period(values["decision_period"]),
-                initial_mode=parse_mode_parameter("initial_mode", values["initial_mode"]),
-                forced_mode=parse_mode_parameter("forced_mode", values["forced_mode"]),
+                seed=p.seed,
+                attractor_enabled=p.attractor_enabled,
+                mood_enabled=p.mood_enabled,
+                decision_period=p.fixed_period,
+                initial_mode=p.initial,
+                forced_mode=p.forced,
             ),
             policy=policy,
         )
@@ -223,81 +133,37 @@ class BrainNode(Node):
         self._decision_timer = self.create_timer(1.0, self._on_decision_timer, autostart=False)
         if self._clock_valid:
             self._arm_decision_timer()
-        self.create_timer(1.0 / values["mood_rate_hz"], self._on_mood_timer)
+        self.create_timer(1.0 / p.mood_rate_hz, self._on_mood_timer)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # ------------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> dict[str, object]:
-        values: dict[str, object] = {}
-        for spec in PARAMETERS:
-            try:
-                values[spec.name] = self.declare_parameter(
-                    spec.name, spec.default, spec.descriptor()).value
-            except InvalidParameterTypeException as exc:
-                raise ConfigError(f"parameter {spec.name} must be of type "
-                                  f"{type(spec.default).__name__} (e.g. {spec.name}:="
-                                  f"{spec.default!r}): {exc}") from None
-            except (InvalidParameterValueException, ParameterException) as exc:
-                raise ConfigError(f"parameter {spec.name}: {exc} ({spec.doc})") from None
-        attractor = bool(values["attractor_enabled"])
-        for name, check in self._checks(attractor).items():
-            try:
-                check(values[name])
-            except ValueError as exc:
-                raise ConfigError(str(exc)) from None
-        return values
-
-    def _checks(self, attractor_enabled: bool | None = None
-                ) -> dict[str, Callable[[object], object]]:
-        if attractor_enabled is None:
-            attractor_enabled = self.core.attractor is not None
-
-        def mode_check(name: str) -> Callable[[object], object]:
-            def check(value: object) -> Mode | None:
-                mode = parse_mode_parameter(name, value)
-                if mode is not None and not attractor_enabled:
-                    raise ValueError(f"{name}={value!r}: attractor_enabled is false, so there "
-                                     "are no modes; restart with attractor_enabled:=true")
-                return mode
-            return check
-
-        return {
-            "decision_period": parse_decision_period,
-            "forced_mode": mode_check("forced_mode"),
-            "initial_mode": mode_check("initial_mode"),
-            "policy": check_policy_kind,
-        }
-
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        checks = self._checks()
-        for p in params:
-            if p.name not in checks:
-                continue
-            allowed = _PARAMETER_TYPES.get(p.name, (Parameter.Type.STRING,))
-            if p.type_ not in allowed:
-                reason = (f"{p.name} must be of type "
-                          f"{' or '.join(t.name.lower() for t in allowed)}, got "
-                          f"{p.type_.name.lower()}")
-                self.get_logger().warning(f"rejected parameter {p.name}={p.value!r}: {reason}")
-                return SetParametersResult(successful=False, reason=reason)
+        """A runtime change (only the non-read-only ones get here) must validate as a
+        whole table, or it is refused with the reason."""
+        updates = {p.name: p.value for p in params if p.name in BrainParams.names()}
+        if updates:
             try:
-                checks[p.name](p.value)
-            except ValueError as exc:
-                self.get_logger().warning(f"rejected parameter {p.name}={p.value!r}: {exc}")
+                self.params.replaced(updates)
+            except ConfigError as exc:
+                shown = ", ".join(f"{k}={v!r}" for k, v in updates.items())
+                self.get_logger().warning(f"rejected parameter {shown}: {exc}")
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
+        updates = {p.name: p.value for p in params if p.name in BrainParams.names()}
+        if not updates:
+            return
+        self.params = self.params.replaced(updates)
         now = self._now()
-        for p in params:
-            if p.name == "forced_mode":
-                mode = parse_mode_parameter("forced_mode", p.value)
-                self.get_logger().info(f"forced_mode -> {mode.value if mode else 'free'}")
-                self._publish_mode_changes(self.core.set_forced_mode(mode, now))
-            elif p.name == "decision_period":
-                self.core.set_decision_period(parse_decision_period(p.value))
-                self.get_logger().info(f"decision_period -> {p.value}")
+        if "forced_mode" in updates:
+            mode = self.params.forced
+            self.get_logger().info(f"forced_mode -> {mode.value if mode else 'free'}")
+            self._publish_mode_changes(self.core.set_forced_mode(mode, now))
+        if "decision_period" in updates:
+            self.core.set_decision_period(self.params.fixed_period)
+            self.get_logger().info(f"decision_period -> {self.params.decision_period}")
 
     # ------------------------------------------------------------------ time
     def _now(self) -> float:
@@ -483,31 +349,6 @@ class BrainNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the brain node until interrupted; exit status (2 for a bad parameter)."""
-    # Measured here: 0.2 core with EventsExecutor at 250 Hz robot state vs 0.5 with
-    # SingleThreadedExecutor (DESIGN.md section 6).
-    from rclpy.experimental import EventsExecutor
-
-    rclpy.init(args=args)
-    node: BrainNode | None = None
-    try:
-        try:
-            node = BrainNode()
-        except ConfigError as exc:
-            print(f"petcat_brain: bad parameter: {exc}", flush=True)
-            return 2
-        except ModelIntegrityError as exc:  # policy:=trained without a verified model
-            print(f"petcat_brain: {exc}", flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        executor.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the brain node until SIGINT or SIGTERM; exit status (2 for a bad parameter, or
+    ``policy:=trained`` without a verified model)."""
+    return run_node("petcat_brain", BrainNode, args, startup_errors=(ModelIntegrityError,))

@@ -23,22 +23,9 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
-from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
-    ParameterException,
-)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -52,11 +39,14 @@ from petcat_msgs_py.codec import decode_motor_command
 from petcat_msgs_py.diagnostics import build_diagnostic_array
 from petcat_msgs_py.entities import encode_entities
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.params import ConfigError
+from petcat_msgs_py.ros_main import run_node
+from petcat_msgs_py.ros_params import declare_parameters
 from petcat_msgs_py.types import RobotState
 from petcat_sim import scene as scene_mod
-from petcat_sim.runner import ConfigError, SimConfig, SimRunner
+from petcat_sim.runner import SimConfig, SimRunner
 
-NODE_NAME = "petcat_sim"
+NODE_NAME = SimConfig.node_name
 HARDWARE_ID = "go1_mujoco"
 
 
@@ -126,25 +116,6 @@ class StateMessages:
         v.x, v.y, v.z = state.base.angular_velocity.tolist()
 
 
-def _descriptor(name: str, default: object, doc: str, low: float | None, high: float | None,
-                choices: tuple[str, ...] | None) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, description=doc, read_only=True)
-    if isinstance(default, bool):
-        d.type = ParameterType.PARAMETER_BOOL
-    elif isinstance(default, int):
-        d.type = ParameterType.PARAMETER_INTEGER
-        d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
-    elif isinstance(default, float):
-        d.type = ParameterType.PARAMETER_DOUBLE
-        d.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                     to_value=float(high), step=0.0)]
-    else:
-        d.type = ParameterType.PARAMETER_STRING
-        if choices:
-            d.additional_constraints = "one of: " + ", ".join(choices)
-    return d
-
-
 class SimNode(Node):
     """Thin ROS wrapper of ``SimRunner``: parameters, publishers, subscription, timers."""
 
@@ -155,7 +126,7 @@ class SimNode(Node):
             # run on wall time, or a lockstep sim waiting for its first command never ticks.
             self.get_logger().warning("use_sim_time:=true ignored: the sim publishes /clock")
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.config = self._declare_parameters()
+        self.config = declare_parameters(self, SimConfig)
         self._messages = StateMessages()
         self._publish_lock = threading.Lock()
         self._play = PointStamped()
@@ -178,27 +149,6 @@ class SimNode(Node):
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._started_at: float | None = None
-
-    # ------------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> SimConfig:
-        values: dict[str, object] = {}
-        for name, default, doc, low, high, choices in SimConfig.specs():
-            descriptor = _descriptor(name, default, doc, low, high, choices)
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except InvalidParameterTypeException as exc:
-                kind = type(default).__name__
-                raise ConfigError(f"parameter {name} must be of type {kind} (e.g. "
-                                  f"{name}:={default!r}): {exc}") from None
-            except (InvalidParameterValueException, ParameterException) as exc:
-                raise ConfigError(f"parameter {name}: {exc} ({doc})") from None
-        # A warning, not an error: a params file shared by all nodes (/**) may hold others'.
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._parameters))
-        if unknown:
-            self.get_logger().warning(
-                f"ignoring unknown parameters {unknown} (typo?); the sim declares "
-                f"{sorted(values)} (see petcat_sim.runner.SimConfig)")
-        return SimConfig.from_values(values)
 
     # ------------------------------------------------------------------ lifecycle
     def start(self, viewer: object | None = None) -> None:
@@ -319,32 +269,19 @@ def _open_viewer(node: SimNode) -> object:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the sim node until its duration elapses or it is interrupted; exit status."""
-    from rclpy.experimental import EventsExecutor
+    """Run the sim node until its duration elapses or SIGINT / SIGTERM; exit status (2 for a
+    bad parameter). A signal ends the spin loop; the physics thread is stopped after it."""
+    viewers: list[object] = []
 
-    rclpy.init(args=args)
-    node: SimNode | None = None
-    viewer = None
-    try:
-        try:
-            node = SimNode()
-            viewer = _open_viewer(node) if node.config.viewer else None
-        except ConfigError as exc:
-            print(f"petcat_sim: bad parameter: {exc}", flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        node.start(viewer)
-        while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
-        executor.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        if viewer is not None:
+    def start(node: SimNode) -> None:
+        if node.config.viewer:
+            viewers.append(_open_viewer(node))
+        node.start(viewers[0] if viewers else None)
+
+    def stop(node: SimNode, _signal_name: str | None) -> None:
+        node.stop()
+        for viewer in viewers:
             viewer.close()
-        rclpy.try_shutdown()
-    return 0
+
+    return run_node("petcat_sim", SimNode, args, start=start,
+                    finished=lambda node: node.finished, stop=stop)

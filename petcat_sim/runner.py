@@ -29,15 +29,16 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
-from typing import Protocol
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
 
 import numpy as np
 
 from petcat_msgs_py import robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.params import ParameterTable, param
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim.physics import PhysicsCore
 
@@ -56,85 +57,36 @@ RTF_WARN_FRACTION = 0.9
 VIEWER_PERIOD = 1.0 / 60.0
 
 
-class ConfigError(ValueError):
-    """A sim parameter with a bad value; the message names it and the valid values."""
-
-
-def _param(default: object, doc: str, *, low: float | None = None, high: float | None = None,
-           choices: tuple[str, ...] | None = None) -> object:
-    return field(default=default, metadata={"doc": doc, "low": low, "high": high,
-                                            "choices": choices})
-
-
 @dataclass(frozen=True)
-class SimConfig:
+class SimConfig(ParameterTable):
     """Sim node parameters: one place for their names, defaults, docs and valid ranges."""
 
-    clock_mode: str = _param(
+    node_name: ClassVar[str] = "petcat_sim"
+
+    clock_mode: str = param(
         "realtime", "realtime: paced to the wall clock like hardware; lockstep: each motor "
         "command advances one 20 ms control period (deterministic)", choices=CLOCK_MODES)
-    state_rate_hz: float = _param(
+    state_rate_hz: float = param(
         250.0, "rate (sim time) of /joint_states, /imu/data, /odom and /clock in realtime "
         "mode; 250 = every physics step (lockstep publishes once per command)",
         low=1.0, high=1.0 / robot.PHYSICS_DT)
-    play_target_rate_hz: float = _param(
+    play_target_rate_hz: float = param(
         20.0, "rate (sim time) of /petcat/play_target, the ball position in odom",
         low=1.0, high=1.0 / robot.PHYSICS_DT)
-    diagnostics_rate_hz: float = _param(
+    diagnostics_rate_hz: float = param(
         1.0, "rate (wall time) of /diagnostics", low=0.1, high=10.0)
-    real_time_factor: float = _param(
+    real_time_factor: float = param(
         1.0, "realtime mode: sim seconds per wall second the loop is paced to",
         low=0.05, high=20.0)
-    seed: int = _param(0, "random seed (fallen initial pose)", low=0, high=2**31 - 1)
-    scene: str = _param("living_room", "living_room (tagged entities + ball) or flat (floor)",
-                        choices=SCENES)
-    initial_pose: str = _param("home", "home (standing), belly (lying) or fallen (random, "
-                               "seeded)", choices=INITIAL_POSES)
-    duration: float = _param(0.0, "stop after this many seconds of sim time (lockstep: also "
-                             "after as many wall seconds without a command); 0 runs until "
-                             "interrupted", low=0.0, high=1e7)
-    viewer: bool = _param(False, "open MuJoCo's passive viewer (needs a display)")
-
-    @classmethod
-    def specs(cls) -> list[tuple[str, object, str, float | None, float | None,
-                                 tuple[str, ...] | None]]:
-        """(name, default, doc, low, high, choices) of every parameter, in order."""
-        return [(f.name, f.default, f.metadata["doc"], f.metadata["low"], f.metadata["high"],
-                 f.metadata["choices"]) for f in fields(cls)]
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, object]) -> SimConfig:
-        """Validate ``values`` (missing names take defaults); raise ConfigError naming the
-        parameter, the bad value and what is valid."""
-        unknown = sorted(set(values) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ConfigError(f"unknown sim parameters {unknown}; valid: "
-                              f"{[f.name for f in fields(cls)]}")
-        out: dict[str, object] = {}
-        for name, default, _doc, low, high, choices in cls.specs():
-            value = values.get(name, default)
-            kind = type(default)
-            if kind is bool:
-                if not isinstance(value, bool):
-                    raise ConfigError(f"{name} = {value!r} must be true or false")
-            elif kind is int:
-                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                    raise ConfigError(f"{name} = {value!r} must be an integer")
-                value = int(value)
-            elif kind is float:
-                if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                    raise ConfigError(f"{name} = {value!r} must be a number")
-                value = float(value)
-                if not math.isfinite(value):
-                    raise ConfigError(f"{name} = {value!r} must be finite")
-            elif kind is str:
-                value = str(value)
-            if choices is not None and value not in choices:
-                raise ConfigError(f"{name} = {value!r} is not one of {list(choices)}")
-            if low is not None and value < low or high is not None and value > high:
-                raise ConfigError(f"{name} = {value!r} is outside [{low:g}, {high:g}]")
-            out[name] = value
-        return cls(**out)
+    seed: int = param(0, "random seed (fallen initial pose)", low=0, high=2**31 - 1)
+    scene: str = param("living_room", "living_room (tagged entities + ball) or flat (floor)",
+                       choices=SCENES)
+    initial_pose: str = param("home", "home (standing), belly (lying) or fallen (random, "
+                              "seeded)", choices=INITIAL_POSES)
+    duration: float = param(0.0, "stop after this many seconds of sim time (lockstep: also "
+                            "after as many wall seconds without a command); 0 runs until "
+                            "interrupted", low=0.0, high=1e7)
+    viewer: bool = param(False, "open MuJoCo's passive viewer (needs a display)")
 
 
 class SimSink(Protocol):

@@ -42,24 +42,15 @@ from __future__ import annotations
 import collections
 import math
 import pathlib
-import signal
 import struct
 import time
 from collections.abc import Callable
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import (
-    InvalidParameterTypeException,
-    InvalidParameterValueException,
-    ParameterException,
-)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
@@ -69,9 +60,11 @@ from std_srvs.srv import Trigger
 from petcat_msgs_py import codec, manifest, qos, robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.ros_main import run_node
+from petcat_msgs_py.ros_params import declare_parameters
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore
-from petcat_skills.params import NOMINAL_RATE_HZ, ConfigError, ExecutorConfig
+from petcat_skills.params import NOMINAL_RATE_HZ, ExecutorConfig
 
 NODE_NAME = "skill_executor"
 STATE_TYPES: dict[str, type] = {
@@ -192,26 +185,12 @@ class TickGrid:
         self.next_due = ((stamp_ns + self.tolerance_ns) // p + 1) * p
 
 
-def _descriptor(name: str, default: object, doc: str, low: float | None, high: float | None,
-                choices: tuple[str, ...] | None) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, description=doc, read_only=True)
-    if isinstance(default, float):
-        d.type = ParameterType.PARAMETER_DOUBLE
-        d.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                     to_value=float(high), step=0.0)]
-    else:
-        d.type = ParameterType.PARAMETER_STRING
-        if choices:
-            d.additional_constraints = "one of: " + ", ".join(choices)
-    return d
-
-
 class SkillExecutorNode(Node):
     """Parameters, subscriptions, tick scheduling and publishing around the core."""
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.config = self._declare_parameters()
+        self.config = declare_parameters(self, ExecutorConfig)
         c = self.config
         models_dir = pathlib.Path(c.models_dir) if c.models_dir else manifest.MODELS_DIR
         self.core = SkillExecutorCore(models_dir=models_dir, stale_timeout=c.stale_timeout,
@@ -264,25 +243,6 @@ class SkillExecutorNode(Node):
             f"skill executor up: clock_mode {c.clock_mode}, {c.control_rate_hz:g} Hz, stale "
             f"after {c.stale_timeout * 1e3:.0f} ms, requested {c.initial_skill}; waiting for "
             f"{', '.join(STATE_TYPES)}")
-
-    # ------------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> ExecutorConfig:
-        values: dict[str, object] = {}
-        for name, default, doc, low, high, choices in ExecutorConfig.specs():
-            descriptor = _descriptor(name, default, doc, low, high, choices)
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except InvalidParameterTypeException as exc:
-                raise ConfigError(f"parameter {name} must be of type {type(default).__name__}"
-                                  f" (e.g. {name}:={default!r}): {exc}") from None
-            except (InvalidParameterValueException, ParameterException) as exc:
-                raise ConfigError(f"parameter {name}: {exc} ({doc})") from None
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(self._parameters))
-        if unknown:
-            self.get_logger().warning(
-                f"ignoring unknown parameters {unknown} (typo?); the skill executor declares "
-                f"{sorted(values)} (see petcat_skills.params.ExecutorConfig)")
-        return ExecutorConfig.from_values(values)
 
     # ------------------------------------------------------------------ robot state
     def _state_callback(self, topic: str) -> Callable[[bytes], None]:
@@ -599,45 +559,16 @@ class SkillExecutorNode(Node):
             NODE_NAME, stamp, level, message, values, self.rejections))
 
 
+def _on_stop(node: SkillExecutorNode, signal_name: str | None) -> None:
+    if signal_name is not None:
+        node.get_logger().info(
+            f"{node.core.stats.ticks} ticks run; the robot's watchdog damps in "
+            f"{robot.WATCHDOG_TIMEOUT * 1e3:.0f} ms without commands")
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the skill executor until SIGINT or SIGTERM; exit status (2 for a bad parameter)."""
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
+    """Run the skill executor until SIGINT or SIGTERM; exit status (2 for a bad parameter).
 
-    # Our own signal handling: rclpy's shuts the context down at once, under callbacks the
-    # executor still runs, so the last ticks would fail to publish. Here a signal ends the
-    # spin loop and the node is torn down after it.
-    stop = {"signal": None}
-
-    def on_signal(signum: int, _frame: object) -> None:
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: SkillExecutorNode | None = None
-    executor = None
-    try:
-        try:
-            node = SkillExecutorNode()
-        except ConfigError as exc:
-            print(f"petcat_skills: bad parameter: {exc}", flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while stop["signal"] is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        if stop["signal"] is not None:
-            node.get_logger().info(
-                f"stopping on {signal.Signals(stop['signal']).name} after "
-                f"{node.core.stats.ticks} ticks; the robot's watchdog damps in "
-                f"{robot.WATCHDOG_TIMEOUT * 1e3:.0f} ms without commands")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    A signal ends the spin loop and the node is torn down after it (``run_node``): with
+    rclpy's own handlers a queued tick failed to publish on the shut-down context."""
+    return run_node("petcat_skills", SkillExecutorNode, args, stop=_on_stop)

@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import collections
 import math
-import pathlib
-import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 
@@ -25,6 +22,7 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
+from helpers import REPO, SimProcess  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -46,7 +44,6 @@ from petcat_sim import scene  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
 SIM_STATUS = "petcat_sim: sim"
 STATE_TOPICS = {
     topics.JOINT_STATES: JointState,
@@ -67,37 +64,6 @@ HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
 
 
 # --------------------------------------------------------------------------- sim process
-
-
-class SimProcess:
-    """``python -m petcat_sim --ros-args -p ...`` with its output kept for failure reports."""
-
-    def __init__(self, **params: object) -> None:
-        args = [sys.executable, "-m", "petcat_sim", "--ros-args"]
-        for k, v in params.items():
-            args += ["-p", f"{k}:={v}"]
-        self.log = tempfile.TemporaryFile(mode="w+")
-        self.proc = subprocess.Popen(args, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
-
-    def output(self) -> str:
-        self.log.seek(0)
-        return self.log.read()
-
-    @property
-    def running(self) -> bool:
-        return self.proc.poll() is None
-
-    def stop(self) -> int:
-        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
-        self.log.close()
-        return self.proc.returncode
 
 
 def _sim_fixture(**params: object):

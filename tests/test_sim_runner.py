@@ -12,8 +12,9 @@ import pytest
 from petcat_msgs_py import robot
 from petcat_msgs_py.diagnostics import Level
 from petcat_msgs_py.errors import NonFiniteError, RangeError
+from petcat_msgs_py.params import ConfigError
 from petcat_msgs_py.types import MotorCommand
-from petcat_sim.runner import ConfigError, SimConfig, SimRunner
+from petcat_sim.runner import SimConfig, SimRunner
 
 HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
 
@@ -191,8 +192,10 @@ def test_config_errors_name_the_parameter(values, needle):
 
 
 def test_every_parameter_has_a_doc_and_a_range_or_choices():
-    for name, default, doc, low, high, choices in SimConfig.specs():
-        assert len(doc) > 10, name
+    for spec in SimConfig.specs():
+        name, default, low, high, choices = (spec.name, spec.default, spec.low, spec.high,
+                                             spec.choices)
+        assert len(spec.doc) > 10, name
         if isinstance(default, (int, float)) and not isinstance(default, bool):
             assert low is not None and high is not None and low <= default <= high, name
         if isinstance(default, str):

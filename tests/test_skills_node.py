@@ -26,11 +26,11 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, Twist  # noqa: E402
+from helpers import REPO, SimProcess  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String, UInt8  # noqa: E402
-from test_sim_node import REPO, SimProcess  # noqa: E402
 
 from petcat_msgs_py import codec, qos, robot, topics  # noqa: E402
 from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
@@ -137,9 +137,9 @@ def test_bad_parameter_values_name_the_parameter(values, needle):
 def test_every_parameter_has_a_description_and_the_defaults_validate():
     config = ExecutorConfig.from_values({})
     assert config.control_rate_hz == 50.0 and config.stale_timeout == robot.WATCHDOG_TIMEOUT
-    for name, _default, doc, low, high, _choices in ExecutorConfig.specs():
-        assert len(doc) > 20, name
-        assert (low is None) == (high is None), name
+    for spec in ExecutorConfig.specs():
+        assert len(spec.doc) > 20, spec.name
+        assert (spec.low is None) == (spec.high is None), spec.name
 
 
 # --------------------------------------------------------------------------- graph harness
