@@ -26,7 +26,10 @@ def mood_bars(values: list[float]) -> str:
 
 
 class ModeLog:
-    """Time spent in each mode and skill, in simulated seconds."""
+    """Time spent in each mode and skill, in simulated seconds.
+
+    The brain latches its first mode at once, usually before the sim's first /clock: that
+    mode's time counts from the first clock (``on_clock``)."""
 
     def __init__(self) -> None:
         self.mode: str | None = None
@@ -42,6 +45,10 @@ class ModeLog:
         self.close(now)
         self.mode, self.mode_since = mode, now
         self.visits[mode] += 1
+
+    def on_clock(self, now: float) -> None:
+        if self.mode is not None and self.mode_since is None:
+            self.mode_since = now
 
     def on_skill(self, skill: str) -> None:
         if skill == "get_up" and self.skill != "get_up":
@@ -77,6 +84,7 @@ class Monitor:
 
     def _on_clock(self, msg: Clock) -> None:
         self.sim_time = codec.stamp_from_msg(msg.clock)
+        self.log.on_clock(self.sim_time)
         if self._first_sim is None:
             self._first_sim = (self.sim_time, time.monotonic())
 

@@ -24,8 +24,10 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bringup import node_config  # noqa: E402
 from bringup.monitor import Monitor  # noqa: E402
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
+from petcat_msgs_py.params import ConfigError  # noqa: E402
 
 DEFAULT_DOMAIN_ID = "42"
 NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
@@ -45,7 +47,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--driver", default="",
                    help="with --no-sim: a command that starts your robot driver (supervised)")
     p.add_argument("--config", type=pathlib.Path, default=None,
-                   help="ROS 2 parameters YAML for every node (see bringup/config/default.yaml)")
+                   help="ROS 2 params YAML for the nodes, checked before anything starts "
+                   "(bringup/config/default.yaml lists every parameter with its default and "
+                   "valid values); set clock_mode, seed, viewer and duration with the flags")
     p.add_argument("--log-dir", type=pathlib.Path, default=None,
                    help="write each node's output to LOG_DIR/<node>.log instead of the terminal")
     p.add_argument("--video", type=pathlib.Path, default=None,
@@ -56,9 +60,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.duration < 0:
         p.error("--duration must be >= 0")
-    if args.config is not None and not args.config.is_file():
-        p.error(f"--config {args.config}: no such file")
+    if args.config is not None:
+        if not args.config.is_file():
+            p.error(f"--config {args.config}: no such file")
+        check_config(p, args.config)
     return args
+
+
+def check_config(p: argparse.ArgumentParser, path: pathlib.Path) -> None:
+    """Validate the params file with the nodes' own parameter tables: a bad section, key or
+    value exits 2 naming node.key before any node starts."""
+    try:
+        values = node_config.load(path)
+    except ConfigError as exc:
+        p.error(f"--config {path}: {exc}")
+    if values.get("petcat_sim", {}).get("duration", 0.0) != 0.0:
+        p.error(f"--config {path}: petcat_sim.duration: use run_all.py --duration (a sim that "
+                "stops by itself would be restarted by the supervisor)")
+    for (node, key), flag in node_config.RUN_ALL_FLAGS.items():
+        if key in values.get(node, {}) and key != "duration":
+            print(f"[run_all] note: {path} sets {node}.{key}, which run_all.py also sets from "
+                  f"{flag}; prefer the flag", flush=True)
 
 
 def node_specs(args: argparse.Namespace) -> list[NodeSpec]:

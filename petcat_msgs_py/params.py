@@ -86,7 +86,7 @@ class ParamSpec:
         if self.choices is not None:
             return "one of: " + ", ".join(c if c else "''" for c in self.choices)
         if self.low is not None or self.high is not None:
-            return f"in {_interval(self.low, self.high)}"
+            return f"range {_interval(self.low, self.high)}"
         return ""
 
 

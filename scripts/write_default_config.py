@@ -1,0 +1,47 @@
+#!/usr/bin/env python3
+"""Write bringup/config/default.yaml from the nodes' parameter tables.
+
+    python scripts/write_default_config.py           # rewrite the file
+    python scripts/write_default_config.py --check   # exit 1 if the file is out of date
+
+Run it after changing a parameter (its default, description or range) in
+petcat_sim.runner.SimConfig, petcat_skills.params.ExecutorConfig or
+petcat_brain.params.BrainParams, and commit both. tests/test_config.py checks they match.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bringup.node_config import DEFAULT_PATH, render_default  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--output", type=pathlib.Path, default=DEFAULT_PATH,
+                   help=f"where to write (default {DEFAULT_PATH.relative_to(REPO)})")
+    p.add_argument("--check", action="store_true",
+                   help="do not write; exit 1 if the file differs from what would be written")
+    args = p.parse_args(argv)
+    text = render_default()
+    current = args.output.read_text() if args.output.exists() else None
+    if args.check:
+        if current != text:
+            print(f"{args.output} is out of date: run python scripts/write_default_config.py")
+            return 1
+        print(f"{args.output} is up to date")
+        return 0
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(text)
+    print(f"wrote {args.output} ({'unchanged' if current == text else 'updated'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
