@@ -99,11 +99,25 @@ def _kill_namespace_processes(ns: str) -> None:
             pass
 
 
+def _remove_leftovers() -> None:
+    """Delete namespaces an earlier run of this test left behind when it was killed
+    (named petcat-<pid>-..., with that test process gone)."""
+    out = _ip("netns", "list")
+    for line in out.stdout.splitlines():
+        name = line.split()[0] if line.split() else ""
+        parts = name.split("-")
+        if len(parts) == 3 and parts[0] == "petcat" and parts[1].isdigit():
+            if not pathlib.Path(f"/proc/{parts[1]}").exists():
+                _kill_namespace_processes(name)
+                _ip("netns", "del", name)
+
+
 @pytest.fixture
 def hosts() -> Iterator[HostPair]:
     reason = _why_no_netns()
     if reason:
         pytest.skip(reason)
+    _remove_leftovers()
     n = os.getpid() % 16384  # a /30 of our own per test process
     pair = HostPair(
         workstation=f"petcat-{os.getpid()}-ws", robot=f"petcat-{os.getpid()}-robot",
