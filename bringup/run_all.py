@@ -80,11 +80,13 @@ def check_config(p: argparse.ArgumentParser, path: pathlib.Path) -> None:
     for (node, key), flag in node_config.RUN_ALL_FLAGS.items():
         if key in values.get(node, {}) and key != "duration":
             print(f"[run_all] note: {path} sets {node}.{key}, which run_all.py also sets from "
-                  f"{flag}; prefer the flag", flush=True)
+                  f"{flag}; the flag wins", flush=True)
 
 
 def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     py = sys.executable
+    # The params file comes first: in ROS 2 the last setting wins, so the flags below
+    # (--clock, --seed, --viewer) override the file.
     params = ["--params-file", str(args.config.resolve())] if args.config else []
     sim_time = ["-p", "use_sim_time:=true"]
     specs = []
@@ -92,14 +94,14 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
         sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}"]
         if args.viewer:
             sim += ["-p", "viewer:=true"]
-        specs.append(NodeSpec("sim", [py, "-m", "petcat_sim", "--ros-args", *sim, *params]))
+        specs.append(NodeSpec("sim", [py, "-m", "petcat_sim", "--ros-args", *params, *sim]))
     elif args.driver:
         specs.append(NodeSpec("driver", ["/bin/sh", "-c", args.driver]))
-    specs.append(NodeSpec("skills", [py, "-m", "petcat_skills", "--ros-args", *sim_time,
-                                     *params]))
+    specs.append(NodeSpec("skills", [py, "-m", "petcat_skills", "--ros-args", *params,
+                                     *sim_time]))
     if not args.no_brain:
-        specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *sim_time,
-                                        "-p", f"seed:={args.seed}", *params]))
+        specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *params,
+                                        *sim_time, "-p", f"seed:={args.seed}"]))
     missing = [s for s in specs if s.name in NODE_PACKAGES
                and importlib.util.find_spec(f"{NODE_PACKAGES[s.name]}.__main__") is None]
     for s in missing:
