@@ -8,7 +8,7 @@ two namespaces this test creates.
 - ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (what a user sets on both machines): the graph
   works across. The brain's clock is the sim's /clock from the other side, so its modes
   change only if that arrives; the skill executor reports (over the link) the mode and
-  skills the brain sent it; the sim stands because the executor commands it; and the veth
+  skills the brain sent it; the sim reports the executor's commands; and the veth
   carries megabytes (Fast DDS is held to UDP here, so a same-kernel shared-memory shortcut
   cannot stand in for the network).
 - ``ROS_STATIC_PEERS`` with localhost discovery: the same with unicast discovery only (for
@@ -239,13 +239,16 @@ def test_graph_works_across_hosts(hosts, tmp_path, mode):
     # The brain runs on the robot's /clock: its modes change only if that crosses over.
     assert len(set(report["modes"])) >= 2, context
     # The executor (robot side) got the brain's mode and skill requests over the link, and
-    # its report came back; it ticks and holds the sim up (a limp sim lies at z ~0.07 m).
-    assert {"skill_executor", "brain"} <= set(report["status"]), context
+    # its report came back; it ticks, and the sim runs its commands (no watchdog damping).
+    assert {"skill_executor", "brain", "petcat_sim: sim"} <= set(report["status"]), context
     skills = report["status"]["skill_executor"]
     assert skills["values"]["mode"] in report["modes"], context
     assert int(skills["values"].get("skill_requests", "0")) > 0, context
     assert int(skills["values"]["ticks"]) > 100, context
-    assert report["odom"]["count"] > 100 and report["odom"]["last_z"] > 0.2, context
+    sim = report["status"]["petcat_sim: sim"]
+    assert int(sim["values"]["commands_accepted"]) > 100, context
+    assert sim["values"]["watchdog_engaged"] == "false", context
+    assert report["odom"]["count"] > 100, context
     brain = report["status"]["brain"]
     assert brain["values"]["active_skill"], context  # /petcat/active_skill crossed over
     assert brain["message"] != "waiting for /odom", context
@@ -304,7 +307,8 @@ def probe_main(argv: list[str]) -> int:
     p.add_argument("--want-modes", type=int, default=0,
                    help="stop early once this many distinct modes and a skills report came")
     p.add_argument("--walk-to", type=float, nargs=2, default=None, metavar=("X", "Y"),
-                   help="request walk to this goal (odom) once a second")
+                   help="once the executor drives the sim: reset the sim to its standing "
+                        "pose, then request walk to this goal (odom) once a second")
     p.add_argument("--want-distance", type=float, default=0.0,
                    help="stop early once the trunk moved this far (m)")
     args = p.parse_args(argv)
@@ -317,6 +321,7 @@ def probe_main(argv: list[str]) -> int:
     from rclpy.experimental import EventsExecutor
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String, UInt8
+    from std_srvs.srv import Trigger
 
     from petcat_msgs_py import codec, qos, topics
     from petcat_msgs_py.diagnostics import parse_diagnostic_array
@@ -356,10 +361,31 @@ def probe_main(argv: list[str]) -> int:
     skill_pub = node.create_publisher(UInt8, topics.SKILL, qos.DECISION)
     goal_pub = node.create_publisher(PointStamped, topics.GOAL, qos.DECISION)
 
+    reset_client = node.create_client(Trigger, "/petcat_sim/reset")
+    walk = {"reset": None, "from": 0}  # the reset's future; odom index walking starts at
+
     def distance() -> float:
-        if len(odom) < 2:
+        if len(odom) < walk["from"] + 2:
             return 0.0
-        return float(np.linalg.norm(np.subtract(odom[-1][:2], odom[0][:2])))
+        return float(np.linalg.norm(np.subtract(odom[-1][:2], odom[walk["from"]][:2])))
+
+    def executor_drives_sim() -> bool:
+        sim = seen["status"].get("petcat_sim: sim")
+        return sim is not None and int(sim["values"].get("commands_accepted", "0")) > 0
+
+    def drive_walk() -> None:
+        # The sim went limp before the executor's first command arrived (discovery takes
+        # longer than its 100 ms watchdog): stand it up again, then walk from there.
+        if walk["reset"] is None:
+            if executor_drives_sim() and reset_client.service_is_ready():
+                walk["reset"] = reset_client.call_async(Trigger.Request())
+            return
+        if not walk["reset"].done():
+            return
+        if not walk["from"]:
+            walk["from"] = max(1, len(odom))
+        skill_pub.publish(codec.encode_skill(SkillId.WALK))
+        goal_pub.publish(codec.encode_point(np.array([*args.walk_to, 0.0]), 0.0))
 
     def satisfied() -> bool:
         if args.want_modes and not (len(set(seen["modes"])) >= args.want_modes
@@ -376,9 +402,8 @@ def probe_main(argv: list[str]) -> int:
             executor.spin_once(timeout_sec=0.05)
             seen["nodes"].update(node.get_node_names())
             if args.walk_to is not None and time.monotonic() >= next_request:
-                next_request += 1.0
-                skill_pub.publish(codec.encode_skill(SkillId.WALK))
-                goal_pub.publish(codec.encode_point(np.array([*args.walk_to, 0.0]), 0.0))
+                next_request += 1.0 if walk["from"] else 0.1
+                drive_walk()
         # One more skills report after the condition, so its counters include the last mode.
         if args.want_modes:
             deadline = time.monotonic() + 2.5
@@ -397,7 +422,7 @@ def probe_main(argv: list[str]) -> int:
         "status": seen["status"],
         "clock_count": seen["clock_count"],
         "odom": {"count": len(odom), "last_z": odom[-1][2] if odom else None,
-                 "distance": distance()},
+                 "distance": distance(), "walk_requested": bool(walk["from"])},
     }
     args.out.write_text(json.dumps(report, indent=1))
     return 0
