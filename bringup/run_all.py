@@ -88,7 +88,8 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     # The params file comes first: in ROS 2 the last setting wins, so the flags below
     # (--clock, --seed, --viewer) override the file.
     params = ["--params-file", str(args.config.resolve())] if args.config else []
-    sim_time = ["-p", "use_sim_time:=true"]
+    # A real robot driver (--no-sim) runs on wall time and publishes no /clock.
+    sim_time = ["-p", f"use_sim_time:={'false' if args.no_sim else 'true'}"]
     specs = []
     if not args.no_sim:
         sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}"]

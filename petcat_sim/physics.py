@@ -9,7 +9,8 @@ as the Go1's motor drivers do: ``apply_command`` writes the command's gains into
 actuators' affine bias and its targets into ``ctrl``, so the PD runs inside ``mj_step`` at
 the full physics rate with no Python in the loop. If no valid command arrives for
 ``WATCHDOG_TIMEOUT`` (0.1 s of sim time) the core switches to damping (kp 0, kd > 0), the
-real robot's safe mode, and stays there until the next valid command.
+real robot's safe mode, and stays there until the next valid command. After a reset the
+robot holds its initial pose until the first command arrives (the watchdog arms then).
 """
 
 from __future__ import annotations
@@ -85,6 +86,7 @@ class PhysicsCore:
         self._last_command_time = 0.0
         self.watchdog = WatchdogStats()
         self._damping_engaged = False
+        self._watchdog_armed = False
         self.commands_applied = 0
         self.reset()
 
@@ -159,8 +161,11 @@ class PhysicsCore:
         return self.state()
 
     def _hold(self, joints: np.ndarray) -> None:
-        """Start from a stiff hold of ``joints`` so the first 100 ms are well-defined."""
+        """Hold ``joints`` stiffly until the first command: like the robot's own stand mode,
+        so a controller that connects late (DDS discovery takes up to ~1 s) finds it standing.
+        The watchdog arms with the first command."""
         self._damping_engaged = False
+        self._watchdog_armed = False
         self._last_command_time = self.time
         self._write_command(MotorCommand.create(q=joints, kp=robot.TEACHER_KP, kd=0.5))
 
@@ -168,6 +173,7 @@ class PhysicsCore:
     def apply_command(self, cmd: MotorCommand) -> None:
         """Hand a validated command to the motors; it runs until replaced or timed out."""
         self._last_command_time = self.time
+        self._watchdog_armed = True
         if self._damping_engaged:
             self._damping_engaged = False
             self.watchdog.released_at = self.time
@@ -192,7 +198,9 @@ class PhysicsCore:
         """Advance ``n`` physics steps, engaging damping exactly when the watchdog expires."""
         remaining = int(n)
         while remaining > 0:
-            if not self._damping_engaged:
+            if not self._watchdog_armed:
+                chunk = remaining
+            elif not self._damping_engaged:
                 left = robot.WATCHDOG_TIMEOUT - (self.time - self._last_command_time)
                 steps_to_trip = int(np.ceil(left / robot.PHYSICS_DT - 1e-6))
                 if steps_to_trip <= 0:

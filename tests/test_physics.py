@@ -115,3 +115,14 @@ def test_ball_rolls_when_bumped_and_stops(core) -> None:
 def test_unknown_pose_is_refused(core) -> None:
     with pytest.raises(ValueError, match="home"):
         core.reset(pose="sitting")
+
+
+def test_robot_holds_its_initial_pose_until_the_first_command(core) -> None:
+    core.reset()
+    for _ in range(100):  # 2 s with no command at all: a late controller finds it standing
+        core.step(robot.SUBSTEPS)
+    assert not core.damping_engaged
+    assert core.state().base.position[2] > 0.24
+    core.apply_command(_stand())
+    core.step(30)  # 120 ms after the first command: the watchdog is armed now
+    assert core.damping_engaged
