@@ -56,7 +56,7 @@ from petcat_skills.policy import load_policy_file  # noqa: E402
 class Args:
     """Command line of train_crouch.py (every field is a --flag)."""
 
-    total_timesteps: int = 1_500_000  # env steps (20 ms each) in all
+    total_timesteps: int = 1_200_000  # env steps (20 ms each) in all
     n_envs: int = 16  # envs per VecEnv
     vec_env: str = "dummy"  # dummy (one process) or subproc (one process per env)
     seed: int = 0  # seed of PPO and the envs (env i: seed + i)
@@ -82,6 +82,7 @@ class Args:
     torch_threads: int = 1  # the machine is shared; a 128x128 MLP needs no more
     smoke: bool = False  # tiny run of the whole pipeline (CI); never installs into models/
     bench_vec_env: bool = False  # only time DummyVecEnv vs SubprocVecEnv, write bench json
+    eval_checkpoints: bool = False  # only evaluate every checkpoint in run_dir (time to bar)
     bench_steps: int = 8192  # env steps per benchmark configuration
 
 
@@ -272,9 +273,10 @@ class Progress:
         (self.ckpt_dir / "progress.json").write_text(json.dumps(
             {"step": step, "wall_s": self.wall(), "checkpoint": name}))
         self.last_ckpt = step
-        for old in sorted(self.ckpt_dir.glob("step_*.zip"))[:-2]:
-            old.unlink()
-            old.with_name(old.stem + "_vecnormalize.pkl").unlink(missing_ok=True)
+        # every checkpoint is kept (about 0.4 MB each): --eval-checkpoints measures when
+        # training first reached the bar
+        with open(self.ckpt_dir / "index.csv", "a") as f:
+            f.write(f"{step},{self.wall():.1f},{name}\n")
 
     def close(self) -> None:
         self.bar.close()
@@ -346,6 +348,8 @@ def train(args: Args, command: str) -> dict:
     (run_dir / "args.json").write_text(json.dumps({**asdict(args), "commands": commands},
                                                   indent=2))
     progress = Progress(args, run_dir, start, wall_before)
+    if start == 0:
+        progress.checkpoint(model, 0)  # the untrained policy, for --eval-checkpoints
     try:
         remaining = max(0, args.total_timesteps - start)
         if remaining:
@@ -386,11 +390,47 @@ def run_eval(args: Args, policy_path: pathlib.Path, models_dir: pathlib.Path) ->
             "eval_wall_s": round(time.perf_counter() - t0, 1)}
 
 
+def eval_checkpoints(args: Args) -> list[dict]:
+    """Export and evaluate (episodes only, --eval-episodes) every checkpoint of run_dir, in
+    step order; writes checkpoints_eval.json with the training wall time of each."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    run_dir = pathlib.Path(args.run_dir)
+    index = run_dir / "checkpoints" / "index.csv"
+    if not index.exists():
+        raise SystemExit(f"no {index}: train first")
+    rows = []
+    seen = set()
+    for line in index.read_text().splitlines():
+        step, wall, name = line.split(",")
+        if name in seen:
+            continue
+        seen.add(name)
+        ckpt = run_dir / "checkpoints" / name
+        model = PPO.load(ckpt.with_name(name + ".zip"), device="cpu")
+        stats = VecNormalize.load(str(ckpt.with_name(name + "_vecnormalize.pkl")),
+                                  make_vec_env(args, "dummy", 1))
+        path = run_dir / "checkpoints" / f"{name}.pt"
+        export_crouch(from_sb3(model, stats.obs_rms, stats.clip_obs, stats.epsilon), path)
+        cfg = crouch_eval.EvalConfig(episodes=args.eval_episodes, seed=args.eval_seed)
+        summary, _ = crouch_eval.evaluate(load_policy_file(path).act, cfg)
+        rows.append({"step": int(step), "train_wall_s": float(wall), **summary})
+        print(f"{name}: {float(wall) / 60:5.1f} min  passed {summary['episodes_passed']}/"
+              f"{summary['episodes']}  falls {summary['falls']}  err "
+              f"{summary['mean_abs_height_error_settled_m'] * 1000:.2f} mm", flush=True)
+    (run_dir / "checkpoints_eval.json").write_text(json.dumps(rows, indent=1))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(args.torch_threads)
     if args.bench_vec_env:
         bench_vec_env(args)
+        return 0
+    if args.eval_checkpoints:
+        eval_checkpoints(args)
         return 0
     command = "python scripts/train_crouch.py " + " ".join(
         shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))

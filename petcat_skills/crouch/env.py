@@ -164,7 +164,7 @@ class RewardWeights:
     height_fine: float = 1.0
     height_coarse: float = 0.5
     upright: float = -2.0
-    four_foot_contact: float = -0.5
+    four_foot_contact: float = -1.0
     foot_sliding: float = -1.0
     trunk_drift: float = -1.0
     smooth_actions: float = -0.01
