@@ -88,7 +88,8 @@ def installed_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozense
     for skill, name in POLICY_FILES.items():
         try:
             load_policy(name, pathlib.Path(models_dir))
-        except (manifest.ModelIntegrityError, PolicyFormatError, OSError, RuntimeError):
+        except (manifest.ModelIntegrityError, PolicyFormatError, ValueError, TypeError,
+                OSError, RuntimeError):  # what the executor also treats as "not installed"
             continue
         found.add(skill)
     return frozenset(found)
@@ -123,7 +124,7 @@ class BrainEnvConfig:
     ball_roll_toward_robot: float = 0.5
     """fraction of rolls aimed at the robot"""
     icm_learning: bool = True
-    """train the ICM online (False: a frozen curiosity model, for evaluation)"""
+    """train the ICM online (False: a frozen curiosity model, e.g. for rollouts)"""
     icm_batch: int = 64
     icm_seed: int = 0
     models_dir: pathlib.Path = manifest.MODELS_DIR

@@ -43,7 +43,7 @@ from petcat_msgs_py import manifest
 class Args:
     """Command line of train_brain.py (every field is a --flag)."""
 
-    total_timesteps: int = 24_576  # env steps (= brain decisions) in all; see README/manifest
+    total_timesteps: int = 20_480  # env steps (= brain decisions) in all; see the manifest
     n_envs: int = 1  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each)
     seed: int = 0  # seed of PPO, the envs (env i: seed + i) and the ICMs
     learning_rate: float = 3e-4  # paper appendix B
@@ -54,21 +54,24 @@ class Args:
     n_steps: int = 64  # rollout length per env between updates
     batch_size: int = 64
     n_epochs: int = 2
+    normalize_reward: bool = True  # scale rewards by the running std of the return (training
+    # only: VecNormalize without observation normalisation, so the deployed policy reads the
+    # raw 15-dim observation); without it the value net never fits returns of 50-100
     episode_decisions: int = 128  # decisions per episode (about 350 s of sim time)
     checkpoint_every: int = 2048  # env steps between resumable checkpoints
     run_dir: str = "runs/brain"  # logs, checkpoints, curve, eval
     resume: bool = False  # continue from the newest checkpoint in run_dir
-    eval_episodes: int = 8  # episodes per policy in the trained-vs-random comparison
+    eval_episodes: int = 16  # episodes per policy in the trained-vs-random comparison
     eval_seed: int = 100_000  # eval episode i uses seed eval_seed + i (never a training seed)
     install: bool = True  # copy the model to models_dir and record it in the manifest
     models_dir: str = str(manifest.MODELS_DIR)
     torch_threads: int = 1  # the machine is shared; PPO on a 64x64 MLP needs no more
-    max_train_minutes: float = 0.0  # >0: stop at the first step after this much wall time
+    max_train_minutes: float = 28.0  # >0: stop at the first step after this much wall time
     smoke: bool = False  # tiny run of the whole pipeline (CI); never installs into models/
 
 
 SMOKE = {"total_timesteps": 128, "episode_decisions": 24, "checkpoint_every": 64,
-         "eval_episodes": 2, "install": False}
+         "eval_episodes": 2, "install": False, "max_train_minutes": 0.0}
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -110,7 +113,25 @@ def make_vec_env(args: Args):
     makers = [factory(i) for i in range(args.n_envs)]
     venv = DummyVecEnv(makers) if args.n_envs == 1 else SubprocVecEnv(makers)
     venv.seed(args.seed)
+    if args.normalize_reward:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=args.gamma)
     return venv
+
+
+def reward_scale_state(venv) -> dict | None:
+    """The running return statistics of VecNormalize (JSON-able), or None."""
+    rms = getattr(venv, "ret_rms", None)
+    if rms is None:
+        return None
+    return {"mean": float(rms.mean), "var": float(rms.var), "count": float(rms.count)}
+
+
+def set_reward_scale_state(venv, state: dict | None) -> None:
+    rms = getattr(venv, "ret_rms", None)
+    if rms is not None and state is not None:
+        rms.mean, rms.var, rms.count = state["mean"], state["var"], state["count"]
 
 
 def icm_states(venv) -> list[dict]:
@@ -203,7 +224,8 @@ class Progress:
         model.save(self.ckpt_dir / f"step_{step:08d}.zip")
         torch.save(icm_states(model.get_env()), self.ckpt_dir / f"icm_{step:08d}.pt")
         (self.ckpt_dir / "progress.json").write_text(json.dumps(
-            {"step": step, "wall_s": self.wall(), "checkpoint": f"step_{step:08d}.zip"}))
+            {"step": step, "wall_s": self.wall(), "checkpoint": f"step_{step:08d}.zip",
+             "reward_scale": reward_scale_state(model.get_env())}))
         self.last_ckpt = step
         for old in sorted(self.ckpt_dir.glob("step_*.zip"))[:-3]:
             old.unlink()
@@ -280,6 +302,7 @@ def train(args: Args) -> dict:
         model_path, icm_path, info = found
         model = PPO.load(model_path, env=venv, device="cpu", **ppo_kwargs)
         set_icm_states(venv, torch.load(icm_path, weights_only=True))
+        set_reward_scale_state(venv, info.get("reward_scale"))
         start, wall_before = int(info["step"]), float(info["wall_s"])
         print(f"resuming {model_path} at step {start} ({wall_before:.0f} s so far)", flush=True)
     else:
@@ -344,7 +367,8 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
     command = "python scripts/train_brain.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     hyper = {k: getattr(args, k) for k in ("learning_rate", "ent_coef", "clip_range", "gamma",
                                            "gae_lambda", "n_steps", "batch_size", "n_epochs",
-                                           "n_envs", "seed", "episode_decisions")}
+                                           "n_envs", "seed", "episode_decisions",
+                                           "normalize_reward")}
     common = {"command": command.strip(), "trained_with_skills": report["skills_installed"],
               "machine": f"{platform.machine()} {platform.processor() or ''}".strip()}
     manifest.record(BRAIN_MODEL, {
@@ -355,7 +379,8 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
         "stopped_by_wall_limit": report["stopped_by_wall_limit"],
         "eval": report["eval"], "eval_wall_s": report["eval_wall_s"],
         "eval_command": "python scripts/eval_brain.py",
-        "budget": BUDGET_NOTE,
+        "budget": budget_note(report["env_steps_per_s"], report["env_steps"],
+                              report["stopped_by_wall_limit"]),
     }, models_dir=models_dir)
     manifest.record(ICM_MODEL, {
         **common,
@@ -366,16 +391,21 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
     print(f"installed {models_dir / BRAIN_MODEL} and {models_dir / ICM_MODEL}", flush=True)
 
 
-#: Why the budget is what it is (written into the manifest; numbers from the final run).
-BUDGET_NOTE = (
-    "One env step = one decision = 1.5-4 s (mean 2.75 s) of physics: about 140 control ticks "
-    "of the executor + 5 mj_steps each, measured at 14-16 env steps/s on one core of this "
-    "machine. The paper's ~150k steps would need 2.6-3 h on one core, so the brain is "
-    "trained on physics only (no kinematic stage) for the steps that fit in 30 min; the "
-    "learning curve (brain_learning_curve.png) and the trained-vs-random evaluation show "
-    "what that budget buys. With walk/crouch not installed the usable actions are HOLD, "
-    "stay and lie_belly, a small problem."
-)
+def budget_note(steps_per_s: float, env_steps: int, stopped: bool) -> str:
+    """Why the budget is what it is, with this run's measurement (goes into the manifest)."""
+    paper_hours = 150_000 / max(steps_per_s, 1e-9) / 3600.0
+    return (
+        "One env step = one decision = 1.5-4 s (mean 2.75 s) of physics: about 140 control "
+        "ticks of the skill executor + 5 mj_steps each, all in Python on one core. This run "
+        f"measured {steps_per_s:.1f} env steps/s (PPO updates and the online ICM included) on "
+        f"a 2-core machine shared with other jobs, so the paper's ~150k steps would take "
+        f"{paper_hours:.1f} h. The brain is trained on physics only (no kinematic stage) for "
+        f"{env_steps} steps, which fit the 30-min budget"
+        + (" (stopped by the wall-clock limit)" if stopped else "")
+        + ". With walk and crouch not installed only HOLD, stay and lie_belly act, so the "
+        "problem is small; see brain_learning_curve.png and the eval (trained vs "
+        "uniform-random on common seeds). Retrain when walk/crouch land."
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
