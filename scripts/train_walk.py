@@ -9,7 +9,8 @@ Stages (each resumable from its files in --run-dir; rerunning skips what is done
 3. recalibrate re-measure the map on the student's own gait network
 4. finetune    PPO on the velocity-tracking reward with a behaviour-cloning anchor
 5. final       recalibrate once more (the fine-tune moves the gait's speeds)
-6. export      TorchScript with metadata to models/walk.pt + its MANIFEST.json entry
+6. trim        closed-loop trim of the whole policy on single-axis commands (no drift)
+7. export      TorchScript with metadata to models/walk.pt + its MANIFEST.json entry
 
     python scripts/train_walk.py --teacher ../shared/reference/go1_joystick_teacher.onnx
     python scripts/train_walk.py --smoke          # seconds, for CI; never touches models/
@@ -50,7 +51,7 @@ from petcat_skills.walk.finetune import FinetuneConfig, Finetuner  # noqa: E402
 from petcat_skills.walk.network import WalkPolicy  # noqa: E402
 from petcat_skills.walk.teacher import DEFAULT_TEACHER_PATH, TeacherPolicy  # noqa: E402
 
-STAGES = ("calibrate", "distill", "recalibrate", "finetune", "final", "export")
+STAGES = ("calibrate", "distill", "recalibrate", "finetune", "final", "trim", "export")
 
 
 @dataclass
@@ -114,12 +115,17 @@ class Run:
         self.progress_path = self.dir / "progress.json"
         self.progress = (json.loads(self.progress_path.read_text())
                          if self.progress_path.exists() else {"stages": {}})
+        self._cpu_mark = time.process_time()
 
     def done(self, stage: str) -> bool:
         return stage in self.progress["stages"]
 
     def finish(self, stage: str, seconds: float, **extra: object) -> None:
-        self.progress["stages"][stage] = {"seconds": seconds, **extra}
+        """Record a finished stage: wall seconds and this process' CPU seconds since the
+        previous stage ended (the machine is shared, so the two differ)."""
+        cpu = time.process_time() - self._cpu_mark
+        self._cpu_mark = time.process_time()
+        self.progress["stages"][stage] = {"seconds": seconds, "cpu_seconds": cpu, **extra}
         self.save()
 
     def save(self) -> None:
@@ -134,7 +140,12 @@ class Run:
     def load_policy(self, name: str) -> tuple[WalkPolicy, dict]:
         saved = torch.load(self.path(name), weights_only=False)
         policy = WalkPolicy(cmap.build_command_map(saved["calibration"]))
-        policy.load_state_dict(saved["state"])
+        missing, unexpected = policy.load_state_dict(saved["state"], strict=False)
+        # buffers newer than a checkpoint keep the values the constructor gave them
+        if unexpected or set(missing) - {"command_map.residual", "command_map.teacher_limit",
+                                         "command_map.moving"}:
+            raise RuntimeError(f"{name}: not a walk policy of this version "
+                               f"(missing {missing}, unexpected {unexpected})")
         return policy.eval(), saved["calibration"]
 
 
@@ -146,8 +157,10 @@ def with_map(policy: WalkPolicy, calibration: dict) -> WalkPolicy:
     return out.eval()
 
 
-def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneConfig]:
+def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneConfig,
+                                 cmap.TrimConfig]:
     grid = cmap.SMOKE_GRID if args.smoke else cmap.CalibrationGrid()
+    trim = cmap.SMOKE_TRIM if args.smoke else cmap.TrimConfig()
     env = WalkEnvConfig()
     dagger = DaggerConfig(iterations=args.dagger_iterations,
                           steps_per_iteration=args.dagger_steps,
@@ -161,7 +174,7 @@ def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneCon
         finetune = dataclasses.replace(finetune, total_steps=2 * 2 * 16, num_envs=2,
                                        rollout_steps=16, value_warmup_updates=1,
                                        episode_seconds=1.0)
-    return grid, dagger, finetune
+    return grid, dagger, finetune, trim
 
 
 def learning_curve(run: Run, dagger: list[dict], finetune: list[dict]) -> None:
@@ -206,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         raise SystemExit(f"unknown stage(s) {unknown}; choose from {list(STAGES)}")
     teacher = TeacherPolicy(args.teacher)
-    grid, dagger_cfg, finetune_cfg = configs(args)
+    grid, dagger_cfg, finetune_cfg, trim_cfg = configs(args)
     command = "python scripts/train_walk.py " + " ".join(shlex.quote(a) for a in
                                                          (argv if argv is not None
                                                           else sys.argv[1:]))
@@ -274,6 +287,19 @@ def main(argv: list[str] | None = None) -> int:
         run.finish("final", time.perf_counter() - t0, kept_from_previous=replaced)
         print(f"final recalibration: {time.perf_counter() - t0:.0f} s", flush=True)
 
+    if "trim" in stages and not run.done("trim"):
+        t0 = time.perf_counter()
+        source = next(n for n in ("student_final.pt", "student_calibrated.pt")
+                      if run.path(n).exists())
+        student, calibration = run.load_policy(source)
+        log = cmap.trim(student, trim_cfg, seed=args.seed)
+        run.path("trim_log.json").write_text(json.dumps(log, indent=1))
+        run.save_policy("student_trimmed.pt", student, calibration)
+        worst = [round(x["worst_mean_error"], 3) for x in log]
+        run.finish("trim", time.perf_counter() - t0, source=source, worst_mean_error=worst)
+        print(f"trim of {source}: worst mean error per pass {worst} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
     for name, target in (("dagger_history.json", dagger_history),
                          ("finetune_history.json", finetune_history)):
         if run.path(name).exists():
@@ -281,8 +307,8 @@ def main(argv: list[str] | None = None) -> int:
     learning_curve(run, dagger_history, finetune_history)
 
     if "export" in stages:
-        final = "student_final.pt" if run.path("student_final.pt").exists() else \
-            "student_calibrated.pt"
+        final = next(n for n in ("student_trimmed.pt", "student_final.pt",
+                                 "student_calibrated.pt") if run.path(n).exists())
         student, _ = run.load_policy(final)
         path = run.path("walk.pt") if args.smoke else (REPO / args.export)
         export_walk(student, path)
@@ -291,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         stages_done = run.progress["stages"]
         distill_s = sum(stages_done.get(s, {}).get("seconds", 0.0)
                         for s in ("calibrate", "distill", "recalibrate"))
-        finetune_s = sum(stages_done.get(s, {}).get("seconds", 0.0) for s in ("finetune", "final"))
+        finetune_s = sum(stages_done.get(s, {}).get("seconds", 0.0)
+                         for s in ("finetune", "final", "trim"))
         entry = {
             "provenance": PROVENANCE,
             "command": " && ".join(dict.fromkeys(run.progress["commands"])),
@@ -299,6 +326,8 @@ def main(argv: list[str] | None = None) -> int:
                                      "fine_tuning": round(finetune_s, 1),
                                      "stages": {k: round(v["seconds"], 1)
                                                 for k, v in stages_done.items()}},
+            "training_cpu_time_s": {k: round(v["cpu_seconds"], 1)
+                                    for k, v in stages_done.items() if "cpu_seconds" in v},
             "training_machine": f"{platform.machine()}, {os.cpu_count()} cores (shared), "
                                 f"torch threads {args.threads}",
             "inference_ms": {k: round(v, 4) for k, v in latency.items() if k != "calls"},

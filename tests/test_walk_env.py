@@ -211,8 +211,9 @@ def test_command_map_is_scriptable_batched_and_continuous():
     rng = np.random.default_rng(0)
     targets = torch.as_tensor(rng.uniform(walk_env.COMMAND_LOW, walk_env.COMMAND_HIGH,
                                           size=(64, 3)), dtype=torch.float32)
-    c_eager, a_eager = cmap(targets)
-    c_script, a_script = scripted(targets)
+    at_rest = torch.zeros_like(targets)
+    c_eager, a_eager = cmap(targets, at_rest)
+    c_script, a_script = scripted(targets, at_rest)
     assert torch.allclose(c_eager, c_script) and torch.allclose(a_eager, a_script)
     for i in range(5):
         one, alpha = cmap.numpy(targets[i].numpy())
@@ -221,8 +222,42 @@ def test_command_map_is_scriptable_batched_and_continuous():
     # a sweep of forward speed never jumps by more than the table step allows
     sweep = torch.zeros(400, 3)
     sweep[:, 0] = torch.linspace(0.05, 1.5, 400)
-    c_sweep, _ = cmap(sweep)
+    c_sweep, _ = cmap(sweep, torch.zeros_like(sweep))
     assert torch.max(torch.abs(torch.diff(c_sweep[:, 0]))) < 0.05
+
+
+def test_alpha_stays_large_while_the_robot_moves_fast():
+    """Braking from 1.4 m/s to a slow target needs full-size steps: a measured speed above
+    the moving threshold sets alpha as if it were the target."""
+    from petcat_skills.walk.command_map import build_command_map
+
+    cmap = build_command_map(_synthetic_calibration())
+    slow_back = np.array([-0.14, 0.0, 0.0])
+    assert cmap.numpy(slow_back)[1] == pytest.approx(0.6)
+    assert cmap.numpy(slow_back, measured=np.array([1.4, 0.0, 0.0]))[1] == pytest.approx(1.0)
+    # shoved sideways while stalking forward
+    assert cmap.numpy([0.1, 0, 0], measured=np.array([0.1, 0.5, 0.0]))[1] == pytest.approx(1.0)
+    # ordinary ripple and sensor noise of slow walking do not count
+    assert cmap.numpy([0.1, 0, 0], measured=np.array([0.16, 0.05, 0.2]))[1] == pytest.approx(0.6)
+
+
+def test_trim_offsets_shift_the_map_at_their_nodes_and_vanish_at_zero():
+    from petcat_skills.walk.command_map import build_command_map
+
+    cmap = build_command_map(_synthetic_calibration())
+    before = {c: cmap.numpy(c)[0] for c in ((0.0, 0.0, 1.0), (0.0, 0.0, 0.5), (0.4, 0, 0))}
+    assert before[(0.0, 0.0, 1.0)][2] < 1.14  # room for the offset below the teacher's limit
+    nodes = ((0.4,), (0.3,), (1.0,))
+    cmap.set_trim(nodes, [np.array([[0.02, 0.0, 0.0]]), np.zeros((1, 3)),
+                          np.array([[-0.05, 0.03, 0.06]])])
+    assert np.allclose(cmap.numpy((0.0, 0.0, 1.0))[0] - before[(0.0, 0.0, 1.0)],
+                       (-0.05, 0.03, 0.06), atol=1e-3)
+    # linear in between (0 at target 0), and each axis' offsets only follow that axis
+    assert np.allclose(cmap.numpy((0.0, 0.0, 0.5))[0] - before[(0.0, 0.0, 0.5)],
+                       (-0.025, 0.015, 0.03), atol=1e-3)
+    assert np.allclose(cmap.numpy((0.4, 0, 0))[0] - before[(0.4, 0, 0)], (0.02, 0, 0),
+                       atol=1e-3)
+    assert np.all(cmap.numpy((0.0, 0.0, 0.0))[0] == 0.0)
 
 
 def test_merge_calibrations_keeps_fallback_for_half_axes_that_never_walked():

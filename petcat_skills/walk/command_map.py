@@ -31,6 +31,8 @@ from petcat_skills.observation import PROPRIO_SIZE
 
 #: Index range of the last action inside the shared observation.
 LAST_ACTION = slice(PROPRIO_SIZE - robot.NUM_JOINTS, PROPRIO_SIZE)
+#: Observation entries of the measured (vx, vy) at the IMU and the yaw rate (gyro z).
+MEASURED_VELOCITY = (0, 1, 5)
 #: A gait network in its own (teacher) coordinates: observation -> unshrunk action.
 GaitPolicy = Callable[[np.ndarray], np.ndarray]
 
@@ -113,6 +115,9 @@ class CommandMapConfig:
     )
     #: below this |target| an axis counts as not commanded; c' ramps linearly from 0 to it
     standstill: tuple[float, float, float] = (0.04, 0.04, 0.06)
+    #: a measured speed above this also sets alpha: braking from 1.4 m/s, or catching a
+    #: shove, needs full-size steps whatever the new target is
+    moving: tuple[float, float, float] = (0.25, 0.25, 0.4)
     #: a calibrated speed counts as walking above this
     walking_speed: tuple[float, float, float] = (0.04, 0.04, 0.06)
     #: c' stays inside the teacher's command box
@@ -217,6 +222,9 @@ class CommandMap(nn.Module):
         # stored (axis, point, alpha) for one batched matmul over the axes
         self.register_buffer("tables", torch.as_tensor(tables, dtype=torch.float32)
                              .transpose(1, 2).contiguous())
+        # closed-loop trim (see ``trim``): offset of every c'_i when axis j alone is commanded,
+        # on the same target points, stored (j, point, i); zero until trimmed
+        self.register_buffer("residual", torch.zeros(3, n_points, 3))
         self.register_buffer("alpha_grid", torch.arange(n_alpha, dtype=torch.float32))
         self.register_buffer("point_grid", torch.arange(n_points, dtype=torch.float32))
         self.alpha0: float = float(alphas[0])
@@ -238,28 +246,127 @@ class CommandMap(nn.Module):
         self.register_buffer("alpha_hi", torch.as_tensor(np.maximum(y0, y1), dtype=torch.float32))
         self.register_buffer("standstill", torch.as_tensor(config.standstill,
                                                            dtype=torch.float32))
+        self.register_buffer("teacher_limit", torch.as_tensor(config.teacher_limit,
+                                                              dtype=torch.float32))
+        self.register_buffer("moving", torch.as_tensor(config.moving, dtype=torch.float32))
 
-    def alpha(self, target: torch.Tensor) -> torch.Tensor:
-        """(B, 1): the largest alpha a commanded axis asks for; 1 when none is commanded."""
-        mags = torch.abs(target)
+    def alpha(self, target: torch.Tensor, measured: torch.Tensor) -> torch.Tensor:
+        """(B, 1): the largest alpha a commanded axis asks for, counting an axis the robot is
+        moving fast along at its measured speed; 1 when no axis counts."""
+        target_mag = torch.abs(target)
+        measured_mag = torch.abs(measured)
+        moving = measured_mag >= self.moving
+        mags = torch.maximum(target_mag, measured_mag * moving)
         per_axis = torch.clamp(torch.addcmul(self.knot_offset, mags, self.knot_slope),
                                self.alpha_lo, self.alpha_hi)
-        best = (per_axis * (mags >= self.standstill)).amax(dim=1, keepdim=True)
+        counts = (target_mag >= self.standstill) | moving
+        best = (per_axis * counts).amax(dim=1, keepdim=True)
         return best + (best <= 0.0).to(best.dtype)
 
-    def forward(self, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        alpha = self.alpha(target)
+    def forward(self, target: torch.Tensor,
+                measured: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Gait commands and alpha for targets (B, 3) at measured (vx, vy, wz) (B, 3)."""
+        alpha = self.alpha(target, measured)
         # hat weights on the alpha levels (B, A) and on each axis' target points (B, 3, N)
         ua = (alpha - self.alpha0) * self.alpha_scale
         wa = torch.relu(1.0 - torch.abs(ua - self.alpha_grid))
         clamped = torch.clamp(target, -self.target_range, self.target_range)
         ut = (clamped + self.target_range) * self.point_scale
         wt = torch.relu(1.0 - torch.abs(ut.unsqueeze(2) - self.point_grid))
-        per_level = torch.bmm(wt.transpose(0, 1), self.tables)  # (3, B, A)
-        return (per_level * wa).sum(dim=2).t(), alpha
+        per_axis = wt.transpose(0, 1)  # (3, B, N)
+        per_level = torch.bmm(per_axis, self.tables)  # (3, B, A)
+        trim = torch.bmm(per_axis, self.residual).sum(dim=0)  # (B, 3)
+        command = (per_level * wa).sum(dim=2).t() + trim
+        return torch.clamp(command, -self.teacher_limit, self.teacher_limit), alpha
 
-    def numpy(self, target: np.ndarray) -> tuple[np.ndarray, float]:
-        """One target, for experts and scripts."""
+    def target_points(self) -> np.ndarray:
+        """(3, N) target values of the table points of each axis."""
+        r = self.target_range.numpy()[:, None]
+        n = self.point_grid.shape[0]
+        return np.linspace(-1.0, 1.0, n)[None, :] * r
+
+    def set_trim(self, nodes: tuple[tuple[float, ...], ...], offsets: list[np.ndarray]) -> None:
+        """Residual offsets (len(nodes[j]), 3) at the single-axis targets ``nodes[j]``,
+        interpolated linearly (0 at target 0, held beyond the outermost nodes)."""
+        points = self.target_points()
+        residual = np.zeros((3, points.shape[1], 3))
+        for j in range(3):
+            xs = np.array([0.0, *nodes[j]])
+            order = np.argsort(xs)
+            for i in range(3):
+                ys = np.array([0.0, *offsets[j][:, i]])
+                residual[j, :, i] = np.interp(points[j], xs[order], ys[order])
+        self.residual.copy_(torch.as_tensor(residual, dtype=torch.float32))
+
+    def numpy(self, target: np.ndarray,
+              measured: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """One target (at rest unless ``measured`` (vx, vy, wz) is given)."""
+        m = np.zeros(3) if measured is None else measured
         with torch.no_grad():
-            c, a = self(torch.as_tensor(np.asarray(target, dtype=np.float32))[None])
+            c, a = self(torch.as_tensor(np.asarray(target, dtype=np.float32))[None],
+                        torch.as_tensor(np.asarray(m, dtype=np.float32))[None])
         return c[0].numpy().astype(np.float64), float(a[0, 0])
+
+    def of_observation(self, obs: np.ndarray) -> tuple[np.ndarray, float]:
+        """Gait command and alpha for one shared observation (its target and velocity)."""
+        return self.numpy(obs[PROPRIO_SIZE:], obs[list(MEASURED_VELOCITY)])
+
+
+@dataclass
+class TrimConfig:
+    """Closed-loop trim of a whole policy on single-axis commands (nominal model)."""
+
+    #: targets per axis; deliberately off the evaluation grid's values where it can be
+    nodes: tuple[tuple[float, ...], ...] = (
+        (-1.0, -0.7, -0.35, -0.12, 0.12, 0.25, 0.4, 0.7, 1.2, 1.5),
+        (-0.5, -0.25, 0.25, 0.5),
+        (-1.0, -0.7, -0.45, -0.2, 0.2, 0.45, 0.7, 1.0),
+    )
+    iterations: int = 3
+    #: fraction of the measured error (m/s or rad/s) added to c' per iteration
+    gain: float = 0.6
+    seconds: float = 8.0
+    settle: float = 2.0
+
+
+SMOKE_TRIM = TrimConfig(nodes=((-0.5, 0.5), (0.3,), (1.0,)), iterations=1, seconds=2.0,
+                        settle=1.0)
+
+
+def trim(policy: nn.Module, config: TrimConfig | None = None, seed: int = 0) -> list[dict]:
+    """Fixed-point correction of ``policy.command_map`` so the whole policy (gait network
+    and map) walks at the target on each node, with no drift on the other axes: every
+    iteration measures the mean (vx, vy, wz) at each node and adds gain * error to that
+    node's offsets. Returns the per-iteration errors."""
+    from petcat_skills.walk.env import WalkEnv, eval_config
+
+    cfg = config or TrimConfig()
+    cmap = policy.command_map
+    offsets = [np.zeros((len(n), 3)) for n in cfg.nodes]
+    log = []
+    for it in range(cfg.iterations + 1):
+        cmap.set_trim(cfg.nodes, offsets)
+        errors = []
+        for j in range(3):
+            for k, t in enumerate(cfg.nodes[j]):
+                command = np.zeros(3)
+                command[j] = t
+                env = WalkEnv(eval_config(fixed_command=tuple(command),
+                                          episode_seconds=cfg.seconds), seed=seed)
+                obs, _ = env.reset(seed=seed)
+                settle = int(round(cfg.settle / robot.CONTROL_DT))
+                vel = []
+                for step in range(env.max_steps):
+                    obs, _, fell, _, info = env.step(policy.act(obs))
+                    if fell:
+                        break
+                    if step >= settle:
+                        vel.append(info["velocity"])
+                err = command - (np.mean(vel, axis=0) if vel else np.zeros(3))
+                errors.append({"command": command.tolist(), "error": err.tolist(),
+                               "fell": bool(fell)})
+                if it < cfg.iterations and not fell:
+                    offsets[j][k] += cfg.gain * err
+        worst = max(float(np.abs(e["error"]).max()) for e in errors)
+        log.append({"iteration": it, "worst_mean_error": worst, "nodes": errors})
+    return log

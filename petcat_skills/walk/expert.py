@@ -35,17 +35,9 @@ class LowSpeedExpert:
     def __init__(self, teacher: TeacherPolicy, command_map: CommandMap) -> None:
         self.teacher = teacher
         self.command_map = command_map
-        self._cached: tuple[bytes, np.ndarray, float] | None = None
-
-    def teacher_command(self, command: np.ndarray) -> tuple[np.ndarray, float]:
-        """(c', alpha) for ``command``; commands hold for seconds, so the last is cached."""
-        key = np.asarray(command, dtype=np.float64).tobytes()
-        if self._cached is None or self._cached[0] != key:
-            self._cached = (key, *self.command_map.numpy(command))
-        return self._cached[1], self._cached[2]
 
     def __call__(self, state: RobotState, last_action: np.ndarray,
                  command: np.ndarray) -> np.ndarray:
-        gait_command, alpha = self.teacher_command(command)
         obs = build_observation(state, last_action, command)
+        gait_command, alpha = self.command_map.of_observation(obs)
         return alpha * self.teacher.act(shrunk_observation(obs, gait_command, alpha))

@@ -3,7 +3,7 @@
 ``WalkPolicy`` maps the shared observation [B, 48] (proprioception, last action, target
 command) to actions [B, 12] in [-1, 1]:
 
-    c', alpha = CommandMap(target)                   (command_map.py)
+    c', alpha = CommandMap(target, measured velocity)  (command_map.py)
     x = [proprioception, last_action / alpha, c']     (the gait network's own coordinates)
     action = alpha * clamp(MLP((x - mean) / std), -1, 1)
 
@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from petcat_skills.observation import PROPRIO_SIZE
-from petcat_skills.walk.command_map import LAST_ACTION, CommandMap
+from petcat_skills.walk.command_map import LAST_ACTION, MEASURED_VELOCITY, CommandMap
 
 OBS_SIZE = PROPRIO_SIZE + 3
 ACTION_SIZE = 12
@@ -45,6 +45,7 @@ class WalkPolicy(nn.Module):
         self.last_start: int = LAST_ACTION.start
         #: the last action ends where the command begins
         self.last_stop: int = LAST_ACTION.stop
+        self.measured: list[int] = list(MEASURED_VELOCITY)
 
     def set_normalization(self, mean: torch.Tensor, std: torch.Tensor) -> None:
         self.obs_mean.copy_(mean)
@@ -52,7 +53,7 @@ class WalkPolicy(nn.Module):
 
     def gait_inputs(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(gait-network observation, alpha) of shared observations."""
-        command, alpha = self.command_map(obs[:, self.last_stop:])
+        command, alpha = self.command_map(obs[:, self.last_stop:], obs[:, self.measured])
         x = torch.cat([obs[:, :self.last_start], obs[:, self.last_start:self.last_stop] / alpha,
                        command], dim=1)
         return x, alpha
