@@ -1,0 +1,249 @@
+"""The rollout report (the paper's Table 1 and friends) from an MCAP recording of the graph.
+
+Plain Python, no rclpy: reads the file with ``mcap_ros2.reader``. Every time is simulated
+time. /joint_states and /imu/data carry stamps; /petcat/mode and /petcat/active_skill are
+plain strings, so each is given the sim time of the newest /clock recorded before it (the
+recorder's log time orders them).
+
+    from bringup.rollout_report import load_recording, analyse, table_markdown
+    rec = load_recording("run.mcap")
+    report = analyse(rec, start=rec.first_mode_time, duration=300)
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from petcat_msgs_py import topics
+from petcat_msgs_py.types import Mode, projected_gravity
+
+#: Projected gravity z below this counts as upright (z = -1 is level).
+UPRIGHT_GZ = -0.9
+#: The recovery skill; each of its episodes is one fall.
+GET_UP = "get_up"
+
+
+@dataclass
+class Recording:
+    """The parts of a recording the report needs, all in simulated seconds."""
+
+    clock: np.ndarray  # sim time of each /clock, in log order
+    modes: list[tuple[float, str]] = field(default_factory=list)  # (sim t, mode) on change
+    skills: list[tuple[float, str]] = field(default_factory=list)  # (sim t, skill) on change
+    imu_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    imu_gz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def first_mode_time(self) -> float | None:
+        return self.modes[0][0] if self.modes else None
+
+    @property
+    def end_time(self) -> float:
+        return float(self.clock.max()) if len(self.clock) else 0.0
+
+
+def _dedup(events: list[tuple[float, str]]) -> list[tuple[float, str]]:
+    out: list[tuple[float, str]] = []
+    for t, value in events:
+        if not out or out[-1][1] != value:
+            out.append((t, value))
+    return out
+
+
+def load_recording(path: str | pathlib.Path) -> Recording:
+    """Read /clock, /petcat/mode, /petcat/active_skill and /imu/data from an MCAP file."""
+    from mcap_ros2.reader import read_ros2_messages
+
+    clock_log, clock_sim = [], []
+    strings: dict[str, list[tuple[int, str]]] = {topics.MODE: [], topics.ACTIVE_SKILL: []}
+    imu_t, imu_gz = [], []
+    wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU]
+    for m in read_ros2_messages(str(path), topics=wanted):
+        topic, msg = m.channel.topic, m.ros_msg
+        if topic == topics.CLOCK:
+            clock_log.append(m.log_time_ns)
+            clock_sim.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
+        elif topic == topics.IMU:
+            q = msg.orientation
+            imu_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            imu_gz.append(float(projected_gravity(np.array([q.w, q.x, q.y, q.z]))[2]))
+        else:
+            strings[topic].append((m.log_time_ns, msg.data))
+    log = np.asarray(clock_log, dtype=np.int64)
+    sim = np.asarray(clock_sim, dtype=float)
+
+    def sim_time_of(log_ns: int) -> float:
+        if len(sim) == 0:
+            return 0.0
+        # A latched string published before the first /clock belongs to the start.
+        i = max(0, int(np.searchsorted(log, log_ns, side="right")) - 1)
+        return float(sim[i])
+
+    def timed(name: str) -> list[tuple[float, str]]:
+        return _dedup([(sim_time_of(t), v) for t, v in strings[name]])
+
+    order = np.argsort(imu_t, kind="stable")
+    return Recording(clock=sim, modes=timed(topics.MODE), skills=timed(topics.ACTIVE_SKILL),
+                     imu_t=np.asarray(imu_t)[order], imu_gz=np.asarray(imu_gz)[order])
+
+
+def segments(events: list[tuple[float, str]], start: float, end: float
+             ) -> list[tuple[str, float, float]]:
+    """Piecewise-constant (value, t_from, t_to) over [start, end] from change events; the
+    value active at ``start`` is the last event at or before it."""
+    out: list[tuple[str, float, float]] = []
+    for i, (t, value) in enumerate(events):
+        t_next = events[i + 1][0] if i + 1 < len(events) else end
+        lo, hi = max(t, start), min(t_next, end)
+        if hi > lo:
+            out.append((value, lo, hi))
+    return out
+
+
+def value_at(events: list[tuple[float, str]], t: float) -> str | None:
+    current = None
+    for te, value in events:
+        if te > t:
+            break
+        current = value
+    return current
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"n": 0}
+    a = np.asarray(values)
+    return {"n": len(values), "mean": float(a.mean()), "std": float(a.std()),
+            "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+
+
+def analyse(rec: Recording, start: float | None = None, duration: float | None = None,
+            top_k: int = 3) -> dict[str, object]:
+    """Table 1 rows, switch rates, skill run-lengths, time upright and falls over
+    [start, start + duration] (default: first mode to the end of the recording)."""
+    if start is None:
+        start = rec.first_mode_time if rec.first_mode_time is not None else (
+            float(rec.clock.min()) if len(rec.clock) else 0.0)
+    end = rec.end_time if duration is None else min(rec.end_time, start + duration)
+    span = max(0.0, end - start)
+    mode_segs = segments(rec.modes, start, end)
+    skill_segs = segments(rec.skills, start, end)
+
+    dispatches: dict[str, Counter[str]] = {m.value: Counter() for m in Mode}
+    skill_switches = 0
+    for (_, prev), (t, skill) in zip(rec.skills, rec.skills[1:], strict=False):
+        if not (start <= t < end) or prev == skill:
+            continue
+        skill_switches += 1
+        mode = value_at(rec.modes, t)
+        if mode is not None:
+            dispatches.setdefault(mode, Counter())[skill] += 1
+    mode_switches = sum(1 for t, _ in rec.modes[1:] if start < t < end)
+
+    rows = []
+    names = [m.value for m in Mode] + sorted({s[0] for s in mode_segs} - {m.value for m in Mode})
+    for mode in names:
+        dwell = [hi - lo for m, lo, hi in mode_segs if m == mode]
+        rows.append({"mode": mode, "visits": len(dwell), "time_s": float(sum(dwell)),
+                     "mean_dwell_s": float(np.mean(dwell)) if dwell else None,
+                     "std_dwell_s": float(np.std(dwell)) if dwell else None,
+                     "top_dispatches": dispatches.get(mode, Counter()).most_common(top_k)})
+
+    in_window = (rec.imu_t >= start) & (rec.imu_t <= end)
+    gz = rec.imu_gz[in_window]
+    upright_fraction = float(np.mean(gz < UPRIGHT_GZ)) if len(gz) else None
+    get_ups = [hi - lo for s, lo, hi in skill_segs if s == GET_UP]
+    # A get_up still running at the end has not finished: its time is a lower bound.
+    unfinished = bool(skill_segs and skill_segs[-1][0] == GET_UP)
+    minutes = span / 60.0 if span > 0 else float("nan")
+    return {
+        "window_s": [start, end],
+        "span_s": span,
+        "table": rows,
+        "mode_switches": mode_switches,
+        "mode_switches_per_min": mode_switches / minutes if span else None,
+        "skill_switches": skill_switches,
+        "skill_switches_per_min": skill_switches / minutes if span else None,
+        "skill_run_length_s": _stats([hi - lo for _, lo, hi in skill_segs]),
+        "median_skill_run_length_s": (float(np.median([hi - lo for _, lo, hi in skill_segs]))
+                                      if skill_segs else None),
+        "imu_samples": int(len(gz)),
+        "upright_fraction": upright_fraction,
+        "time_upright_s": upright_fraction * span if upright_fraction is not None else None,
+        "falls": len(get_ups),
+        "get_up_time_s": _stats(get_ups),
+        "last_get_up_unfinished": unfinished,
+        "mode_segments": [list(s) for s in mode_segs],
+        "skill_segments": [list(s) for s in skill_segs],
+    }
+
+
+def _fmt(value: float | None, spec: str = ".1f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def table_markdown(report: dict[str, object]) -> str:
+    """Table 1 plus the summary numbers, as Markdown."""
+    lines = ["| Mode | n | Mean (s) | Std (s) | Top skill dispatches |",
+             "|---|---:|---:|---:|---|"]
+    for row in report["table"]:
+        top = ", ".join(f"{s}:{n}" for s, n in row["top_dispatches"]) or "-"
+        lines.append(f"| {row['mode']} | {row['visits']} | {_fmt(row['mean_dwell_s'])} | "
+                     f"{_fmt(row['std_dwell_s'])} | `{top}` |")
+    g = report["get_up_time_s"]
+    upright = report["upright_fraction"]
+    lines += [
+        "",
+        f"- simulated window: {report['span_s']:.1f} s "
+        f"(t = {report['window_s'][0]:.1f} .. {report['window_s'][1]:.1f} s)",
+        f"- mode switches: {report['mode_switches']} "
+        f"({_fmt(report['mode_switches_per_min'], '.2f')} / min); skill switches: "
+        f"{report['skill_switches']} ({_fmt(report['skill_switches_per_min'], '.2f')} / min)",
+        f"- median skill run-length: {_fmt(report['median_skill_run_length_s'], '.2f')} s",
+        f"- time upright (projected gravity z < {UPRIGHT_GZ}): "
+        + ("-" if upright is None else f"{100 * upright:.1f} % ({report['time_upright_s']:.1f} s"
+           f", {report['imu_samples']} IMU samples)"),
+        f"- falls (get_up episodes): {report['falls']}"
+        + (f"; get-up time mean {g['mean']:.2f} s, max {g['max']:.2f} s" if g.get("n") else "")
+        + (" (the last one still running at the end)" if report["last_get_up_unfinished"]
+           else ""),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def plot_timeline(report: dict[str, object], rec: Recording, path: str | pathlib.Path) -> None:
+    """Mode and skill bands over sim time, with projected gravity z below them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    start, end = report["window_s"]
+    fig, (ax, ax_g) = plt.subplots(2, 1, figsize=(12, 4.2), sharex=True,
+                                   gridspec_kw={"height_ratios": [2, 1]})
+    cmap = plt.get_cmap("tab10")
+    labels: dict[str, object] = {}
+    for row_y, segs in ((1.0, report["mode_segments"]), (0.0, report["skill_segments"])):
+        for value, lo, hi in segs:
+            color = labels.setdefault(value, cmap(len(labels) % 10))
+            ax.broken_barh([(lo - start, hi - lo)], (row_y - 0.4, 0.8), color=color,
+                           label=value)
+    handles, names = ax.get_legend_handles_labels()
+    unique = dict(zip(names, handles, strict=False))
+    ax.legend(unique.values(), unique.keys(), loc="upper left", bbox_to_anchor=(1.0, 1.0),
+              fontsize=8)
+    ax.set_yticks([0, 1], ["skill", "mode"])
+    ax.set_title("petcat rollout: mode and active skill over simulated time")
+    sel = (rec.imu_t >= start) & (rec.imu_t <= end)
+    ax_g.plot(rec.imu_t[sel] - start, rec.imu_gz[sel], lw=0.8)
+    ax_g.axhline(UPRIGHT_GZ, color="gray", ls="--", lw=0.8)
+    ax_g.set_ylabel("gravity z")
+    ax_g.set_xlabel("simulated time since the first mode (s)")
+    ax_g.set_xlim(0, max(1e-3, end - start))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
