@@ -1,8 +1,8 @@
 """The rollout report (the paper's Table 1 and friends) from an MCAP recording of the graph.
 
-Plain Python, no rclpy: reads the file with ``mcap_ros2.reader``. Every time is simulated
-time. /joint_states and /imu/data carry stamps; /petcat/mode and /petcat/active_skill are
-plain strings, so each is given the sim time of the newest /clock recorded before it (the
+Plain Python, no rclpy: reads the file with ``mcap`` and ``mcap_ros2``'s decoder. Every
+time is simulated time. /imu/data carries stamps; /petcat/mode and /petcat/active_skill
+are plain strings, so each is given the sim time of the newest /clock recorded before it (the
 recorder's log time orders them).
 
     from bringup.rollout_report import load_recording, analyse, table_markdown
@@ -56,23 +56,27 @@ def _dedup(events: list[tuple[float, str]]) -> list[tuple[float, str]]:
 
 def load_recording(path: str | pathlib.Path) -> Recording:
     """Read /clock, /petcat/mode, /petcat/active_skill and /imu/data from an MCAP file."""
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     clock_log, clock_sim = [], []
     strings: dict[str, list[tuple[int, str]]] = {topics.MODE: [], topics.ACTIVE_SKILL: []}
     imu_t, imu_gz = [], []
     wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU]
-    for m in read_ros2_messages(str(path), topics=wanted):
-        topic, msg = m.channel.topic, m.ros_msg
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        messages = [(c.topic, m.log_time, msg) for _, c, m, msg
+                    in reader.iter_decoded_messages(wanted, log_time_order=True)]
+    for topic, log_ns, msg in messages:
         if topic == topics.CLOCK:
-            clock_log.append(m.log_time_ns)
+            clock_log.append(log_ns)
             clock_sim.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
         elif topic == topics.IMU:
             q = msg.orientation
             imu_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             imu_gz.append(float(projected_gravity(np.array([q.w, q.x, q.y, q.z]))[2]))
         else:
-            strings[topic].append((m.log_time_ns, msg.data))
+            strings[topic].append((log_ns, msg.data))
     log = np.asarray(clock_log, dtype=np.int64)
     sim = np.asarray(clock_sim, dtype=float)
 

@@ -1,0 +1,115 @@
+"""The rollout report (bringup/rollout_report.py) on a small synthetic MCAP with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from bringup.record import message_definition, schema_name
+from bringup.rollout_report import analyse, load_recording, plot_timeline, table_markdown
+from petcat_msgs_py import topics
+
+BASE_NS = 1_000_000_000_000
+MODES = [(0.0, "RESTING"), (8.0, "STALKING"), (17.0, "RESTING")]
+SKILLS = [(0.0, "stay"), (2.0, "crouch"), (10.0, "get_up"), (12.0, "walk"), (18.0, "lie_belly")]
+TILTED = (10.0, 12.0)  # on its side (projected gravity z = 0) while getting up
+
+
+def _write(path) -> None:
+    from builtin_interfaces.msg import Time
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import String
+
+    # Raw CDR with the message definition as schema, as bringup.record.McapRecorder writes.
+    channels = {}
+    with open(path, "wb") as f:
+        mcap = Writer(f)
+        mcap.start(profile="ros2", library="test")
+        for topic in (topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU):
+            t = topics.BY_NAME[topic].msg_type
+            schema = mcap.register_schema(name=schema_name(t), encoding="ros2msg",
+                                          data=message_definition(t).encode())
+            channels[topic] = mcap.register_channel(topic=topic, message_encoding="cdr",
+                                                    schema_id=schema)
+
+        def write(topic: str, msg: object, log_time: int) -> None:
+            mcap.add_message(channel_id=channels[topic], log_time=log_time,
+                             publish_time=log_time, data=serialize_message(msg))
+        modes, skills = list(MODES), list(SKILLS)
+        for i in range(200):
+            t = i / 10
+            log = BASE_NS + i * 7_000_000  # lockstep-like: wall time unrelated to sim time
+            stamp = Time(sec=int(t), nanosec=round((t - int(t)) * 1e9))
+            write(topics.CLOCK, Clock(clock=stamp),
+                                 log_time=log)
+            imu = Imu()
+            imu.header.stamp = stamp
+            imu.header.frame_id = topics.IMU_FRAME
+            tilted = TILTED[0] <= t < TILTED[1]
+            imu.orientation.w = math.cos(math.pi / 4) if tilted else 1.0
+            imu.orientation.x = math.sin(math.pi / 4) if tilted else 0.0
+            write(topics.IMU, imu, log_time=log + 10)
+            for events, topic in ((modes, topics.MODE), (skills, topics.ACTIVE_SKILL)):
+                if events and events[0][0] <= t + 1e-9:
+                    value = events.pop(0)[1]
+                    write(topic, String(data=value),
+                                         log_time=log + 20)
+            if i % 50 == 0:  # a latched republish of the same mode is not a visit
+                write(topics.MODE, String(data="RESTING" if t < 8 or t >= 17 else "STALKING"),
+                                     log_time=log + 30)
+        mcap.finish()
+
+
+@pytest.fixture
+def report_and_recording(tmp_path):
+    path = tmp_path / "synthetic.mcap"
+    _write(path)
+    rec = load_recording(path)
+    return analyse(rec, start=0.0, duration=20.0), rec
+
+
+def test_table_counts_visits_dwell_and_dispatches(report_and_recording) -> None:
+    report, rec = report_and_recording
+    assert rec.modes == MODES
+    rows = {r["mode"]: r for r in report["table"]}
+    assert rows["RESTING"]["visits"] == 2
+    assert rows["RESTING"]["mean_dwell_s"] == pytest.approx((8.0 + 2.9) / 2)
+    assert rows["RESTING"]["std_dwell_s"] == pytest.approx(abs(8.0 - 2.9) / 2)
+    assert rows["STALKING"]["visits"] == 1
+    assert rows["STALKING"]["mean_dwell_s"] == pytest.approx(9.0)
+    assert rows["PLAYING"]["visits"] == 0
+    assert dict(rows["RESTING"]["top_dispatches"]) == {"crouch": 1, "lie_belly": 1}
+    assert dict(rows["STALKING"]["top_dispatches"]) == {"get_up": 1, "walk": 1}
+    assert report["mode_switches"] == 2
+    assert report["skill_switches"] == 4
+    assert report["skill_switches_per_min"] == pytest.approx(4 / (19.9 / 60))
+
+
+def test_run_length_upright_and_falls(report_and_recording, tmp_path) -> None:
+    report, rec = report_and_recording
+    # stay 2, crouch 8, get_up 2, walk 6, lie_belly 1.9 (cut at the last clock, 19.9 s)
+    assert report["median_skill_run_length_s"] == pytest.approx(2.0)
+    assert report["upright_fraction"] == pytest.approx(180 / 200)
+    assert report["falls"] == 1
+    assert report["get_up_time_s"]["mean"] == pytest.approx(2.0)
+    assert not report["last_get_up_unfinished"]
+    md = table_markdown(report)
+    assert "| RESTING | 2 | 5.4 | 2.6 | `crouch:1, lie_belly:1` |" in md  # 5.45, 2.55
+    assert "| PLAYING | 0 | - | - | `-` |" in md
+    png = tmp_path / "timeline.png"
+    plot_timeline(report, rec, png)
+    assert png.stat().st_size > 10_000
+
+
+def test_window_clips_segments(report_and_recording) -> None:
+    _, rec = report_and_recording
+    report = analyse(rec, start=5.0, duration=10.0)
+    rows = {r["mode"]: r for r in report["table"]}
+    assert rows["RESTING"]["mean_dwell_s"] == pytest.approx(3.0)  # 5 .. 8
+    assert rows["STALKING"]["mean_dwell_s"] == pytest.approx(7.0)  # 8 .. 15
+    assert report["skill_switches"] == 2  # get_up at 10, walk at 12
+    assert report["falls"] == 1
