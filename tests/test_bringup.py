@@ -1,0 +1,248 @@
+"""bringup/run_all.py end to end: a short run exits 0, prints the summary, records every
+contract topic at its rate, films the run, leaves no process behind; Ctrl-C stops it within
+3 s; echo.py prints a latched mode. Each run_all test costs 10-20 s of a loaded machine.
+
+Runs on the private ROS_DOMAIN_ID tests/conftest.py sets (inherited by the children).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from petcat_msgs_py import qos, topics  # noqa: E402
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+RUN_ALL = [sys.executable, str(REPO / "bringup" / "run_all.py")]
+#: Contract topics the graph publishes by itself (/cmd_vel comes only from a user).
+GRAPH_TOPICS = [t.name for t in topics.CONTRACT if t.name != topics.CMD_VEL]
+#: Expected rates per simulated second (realtime sim: 250 Hz state, 50 Hz commands).
+RATES_HZ = {topics.JOINT_STATES: 250.0, topics.IMU: 250.0, topics.ODOM: 250.0,
+            topics.CLOCK: 250.0, topics.MOTOR_COMMAND: 50.0, topics.PLAY_TARGET: 20.0}
+RATE_TOLERANCE = 0.2
+
+
+def _ppid(pid: int) -> int | None:
+    try:
+        return int(pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def descendants(root: int) -> set[int]:
+    """Every live process below ``root`` (the nodes run in their own sessions, so process
+    groups do not find them: parent links do)."""
+    parents = {}
+    for entry in pathlib.Path("/proc").iterdir():
+        if entry.name.isdigit():
+            parent = _ppid(int(entry.name))
+            if parent is not None:
+                parents[int(entry.name)] = parent
+    found, frontier = set(), {root}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pids: set[int]) -> set[int]:
+    out = set()
+    for pid in pids:
+        try:
+            state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.add(pid)
+    return out
+
+
+class ModeProbe:
+    """Listens for the first /petcat/mode (latched) in its own context."""
+
+    def __init__(self, context) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import String
+
+        self.node = rclpy.create_node("test_bringup_probe", context=context)
+        self.first_mode: tuple[float, str] | None = None
+        self.node.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_mode(self, msg) -> None:
+        if self.first_mode is None:
+            self.first_mode = (time.monotonic(), msg.data)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _watch(proc: subprocess.Popen, probe: ModeProbe, timeout: float) -> set[int]:
+    """Spin the probe until run_all exits; returns every process seen below it."""
+    seen: set[int] = set()
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        probe.spin(0.25)
+        seen |= descendants(proc.pid)
+    return seen
+
+
+def _sim_times(clock_log: np.ndarray, clock_sim: np.ndarray, log: np.ndarray) -> np.ndarray:
+    i = np.clip(np.searchsorted(clock_log, log, side="right") - 1, 0, len(clock_sim) - 1)
+    return clock_sim[i]
+
+
+def test_plain_run_exits_0_summarises_and_publishes_a_mode_within_5_s(ros_context) -> None:
+    probe = ModeProbe(ros_context)
+    started = time.monotonic()
+    proc = subprocess.Popen([*RUN_ALL, "--duration", "8", "--seed", "1", "--quiet"], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        seen = _watch(proc, probe, timeout=90)
+        output = proc.communicate(timeout=30)[0]
+    finally:
+        _stop(proc)
+        probe.close()
+    assert proc.returncode == 0, output
+    assert "== petcat run summary ==" in output and "real-time factor" in output, output
+    assert len(seen) >= 3, f"expected sim, skills and brain below run_all: {seen}"
+    assert not alive(seen), f"left behind: {alive(seen)}"
+    assert probe.first_mode is not None, f"no /petcat/mode during the run:\n{output}"
+    first_mode_s = probe.first_mode[0] - started
+    assert first_mode_s <= 5.0, f"first /petcat/mode {first_mode_s:.1f} s after start"
+
+
+def test_recorded_and_filmed_run(ros_context, tmp_path) -> None:
+    """One run with --record and --video checked for both, and for cleanup."""
+    av = pytest.importorskip("av", reason="PyAV reads the MP4 back")
+    from mcap.reader import make_reader
+
+    mcap, mp4, out = tmp_path / "run.mcap", tmp_path / "run.mp4", tmp_path / "run_all.out"
+    duration = 20.0  # the brain needs ~10 s of a loaded machine to load its policy
+    probe = ModeProbe(ros_context)
+    with open(out, "w") as stdout:
+        proc = subprocess.Popen([*RUN_ALL, "--duration", str(duration), "--seed", "1", "--quiet",
+                                 "--record", str(mcap), "--video", str(mp4)],
+                                cwd=REPO, stdout=stdout, stderr=subprocess.STDOUT)
+    try:
+        seen = _watch(proc, probe, timeout=120)
+        code = proc.wait(timeout=30)
+    finally:
+        _stop(proc)
+        probe.close()
+    text = out.read_text()
+    assert code == 0, text
+    assert "== petcat run summary ==" in text and "modes visited:" in text, text
+    assert len(seen) >= 5, f"expected sim, skills, brain, recorder, camera below run_all: {seen}"
+    assert not alive(seen), f"left behind: {alive(seen)}"
+    assert probe.first_mode is not None, f"no /petcat/mode during the run:\n{text}"
+
+    with open(mcap, "rb") as f:
+        reader = make_reader(f)
+        log: dict[str, list[int]] = {name: [] for name in GRAPH_TOPICS}
+        clock_log, clock_sim = [], []
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            log.setdefault(channel.topic, []).append(message.log_time)
+            if channel.topic == topics.CLOCK:
+                clock_log.append(message.log_time)
+        f.seek(0)
+        from mcap_ros2.decoder import DecoderFactory
+
+        decoded = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _s, _c, _m, msg in decoded.iter_decoded_messages([topics.CLOCK],
+                                                            log_time_order=True):
+            clock_sim.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
+    missing = [name for name in GRAPH_TOPICS if not log.get(name)]
+    assert not missing, f"not in the recording: {missing}"
+    clock_log_a, clock_sim_a = np.asarray(clock_log), np.asarray(clock_sim)
+    sim_span = clock_sim_a[-1] - clock_sim_a[0]
+    for name, hz in RATES_HZ.items():
+        # Rate per simulated second over the stretch the topic was published in.
+        t = _sim_times(clock_log_a, clock_sim_a, np.asarray(log[name]))
+        span = t[-1] - t[0]
+        assert span > 0.5 * sim_span, f"{name} only over {span:.1f} of {sim_span:.1f} sim s"
+        rate = (len(t) - 1) / span
+        assert abs(rate - hz) <= RATE_TOLERANCE * hz, f"{name}: {rate:.1f} Hz, expected {hz}"
+
+    # The sim starts at t = 0 (the recorder may miss the first best-effort /clock messages
+    # while discovery matches it): the run simulated up to the last recorded /clock.
+    simulated = clock_sim_a[-1]
+    assert simulated >= duration
+    with av.open(str(mp4)) as container:
+        stream = container.streams.video[0]
+        frames = stream.frames or sum(1 for _ in container.decode(stream))
+        seconds = frames / float(stream.average_rate)
+    assert abs(seconds - simulated) <= 0.05 * simulated, (
+        f"video {seconds:.2f} s ({frames} frames), simulated {simulated:.2f} s")
+
+
+def test_sigint_stops_everything_within_3_s(ros_context) -> None:
+    probe = ModeProbe(ros_context)
+    proc = subprocess.Popen([*RUN_ALL, "--quiet"], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        seen: set[int] = set()
+        deadline = time.monotonic() + 60
+        while probe.first_mode is None and time.monotonic() < deadline and proc.poll() is None:
+            probe.spin(0.25)
+            seen |= descendants(proc.pid)
+        assert probe.first_mode is not None, "the graph did not come up within 60 s"
+        seen |= descendants(proc.pid)
+        assert len(seen) >= 3, f"expected sim, skills and brain below run_all: {seen}"
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=10)
+        stopped_s = time.monotonic() - sent
+    finally:
+        _stop(proc)
+        probe.close()
+    output = proc.stdout.read()
+    assert proc.returncode == 0, output
+    assert stopped_s <= 3.0, f"took {stopped_s:.2f} s to stop\n{output}"
+    assert not alive(seen), f"left behind: {alive(seen)}"
+    assert "== petcat run summary ==" in output
+
+
+def test_echo_prints_a_latched_mode(ros_context) -> None:
+    import rclpy
+    from std_msgs.msg import String
+
+    node = rclpy.create_node("test_bringup_mode_publisher", context=ros_context)
+    try:
+        pub = node.create_publisher(String, topics.MODE, qos.LATCHED)
+        pub.publish(String(data="GROOMING"))  # before echo exists: only latching delivers it
+        result = subprocess.run(
+            [sys.executable, str(REPO / "bringup" / "echo.py"), topics.MODE, "--once",
+             "--timeout", "10"],
+            cwd=REPO, capture_output=True, text=True, timeout=30, env=dict(os.environ))
+    finally:
+        node.destroy_node()
+    assert result.returncode == 0, result.stderr
+    assert "data: 'GROOMING'" in result.stdout
