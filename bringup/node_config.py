@@ -36,6 +36,7 @@ RUN_ALL_FLAGS: dict[tuple[str, str], str] = {
     ("petcat_sim", "seed"): "--seed",
     ("petcat_sim", "viewer"): "--viewer",
     ("petcat_sim", "duration"): "--duration",
+    ("petcat_sim", "wait_for_subscribers"): "--record/--video (counts the listeners)",
     ("brain", "seed"): "--seed",
 }
 DEFAULT_PATH = pathlib.Path(__file__).resolve().parent / "config" / "default.yaml"

@@ -92,7 +92,11 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     sim_time = ["-p", f"use_sim_time:={'false' if args.no_sim else 'true'}"]
     specs = []
     if not args.no_sim:
-        sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}"]
+        # Hold sim time until the skill executor and any recorder/camera have subscribed, so
+        # they all see the run from its first state.
+        listeners = 1 + bool(args.record) + bool(args.video)
+        sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}",
+               "-p", f"wait_for_subscribers:={listeners}"]
         if args.viewer:
             sim += ["-p", "viewer:=true"]
         specs.append(NodeSpec("sim", [py, "-m", "petcat_sim", "--ros-args", *params, *sim]))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import pathlib
+import threading
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -61,22 +62,40 @@ class RandomPolicy:
 class SB3Policy:
     """A trained Stable-Baselines3 PPO brain, loaded only after its sha256 is verified."""
 
-    def __init__(self, path: pathlib.Path, seed: int = 0, deterministic: bool = False) -> None:
-        import torch
-        from stable_baselines3 import PPO
-
-        torch.manual_seed(seed)
-        self.model = PPO.load(str(path), device="cpu")
+    def __init__(self, path: pathlib.Path, seed: int = 0, deterministic: bool = False,
+                 background: bool = False) -> None:
         self.deterministic = deterministic
         self.name = f"PPO {path.name}"
+        self.model = None
+        self._error: BaseException | None = None
+        # Importing stable-baselines3 takes seconds on a small machine; the node loads in the
+        # background so /petcat/mode is latched at once, and the first act() waits for it.
+        self._loader = threading.Thread(target=self._load, args=(path, seed), daemon=True)
+        self._loader.start()
+        if not background:
+            self._loader.join()
+
+    def _load(self, path: pathlib.Path, seed: int) -> None:
+        try:
+            import torch
+            from stable_baselines3 import PPO
+
+            torch.manual_seed(seed)
+            self.model = PPO.load(str(path), device="cpu")
+        except BaseException as exc:  # surfaced by act(), in the caller's thread
+            self._error = exc
 
     def act(self, obs: np.ndarray) -> int:
+        self._loader.join()
+        if self._error is not None:
+            raise RuntimeError(f"{self.name} failed to load: {self._error!r}") from self._error
         action, _ = self.model.predict(obs, deterministic=self.deterministic)
         return int(action)
 
 
 def load_policy(kind: str = "auto", seed: int = 0,
-                models_dir: pathlib.Path = manifest.MODELS_DIR) -> tuple[BrainPolicy, str | None]:
+                models_dir: pathlib.Path = manifest.MODELS_DIR,
+                background: bool = False) -> tuple[BrainPolicy, str | None]:
     """The brain policy and a warning (None when the trained model was loaded).
 
     ``auto``: the trained model when ``models/brain.zip`` verifies, else uniform-random with
@@ -95,7 +114,7 @@ def load_policy(kind: str = "auto", seed: int = 0,
             f"no verified trained brain ({exc}); deciding with a UNIFORM-RANDOM policy "
             f"through the same masks. Train one with `{TRAIN_COMMAND}`."
         )
-    return SB3Policy(path, seed=seed), None
+    return SB3Policy(path, seed=seed, background=background), None
 
 
 # --------------------------------------------------------------------------- core

@@ -76,7 +76,7 @@ class BrainNode(Node):
         """node-clock times of the published decisions"""
         self.last_decision: Decision | None = None
 
-        policy, warning = load_policy(p.policy, seed=p.seed)
+        policy, warning = load_policy(p.policy, seed=p.seed, background=True)
         self.policy_warning = warning
         if warning:
             self.get_logger().warning(warning)

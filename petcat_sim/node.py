@@ -116,6 +116,10 @@ class StateMessages:
         v.x, v.y, v.z = state.base.angular_velocity.tolist()
 
 
+#: Wall seconds the realtime loop waits at most for ``wait_for_subscribers``.
+SUBSCRIBER_WAIT_LIMIT = 15.0
+
+
 class SimNode(Node):
     """Thin ROS wrapper of ``SimRunner``: parameters, publishers, subscription, timers."""
 
@@ -171,8 +175,21 @@ class SimNode(Node):
         self.get_logger().info(f"{c.clock_mode} sim of scene {c.scene!r} started ({timing}, "
                                f"initial pose {c.initial_pose})")
 
+    def _wait_for_subscribers(self) -> None:
+        wanted = self.config.wait_for_subscribers
+        deadline = time.monotonic() + SUBSCRIBER_WAIT_LIMIT
+        while (self._pub_joint.get_subscription_count() < wanted and not self._stop.is_set()
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
+        have = self._pub_joint.get_subscription_count()
+        if have < wanted:
+            self.get_logger().warning(
+                f"starting with {have} of {wanted} /joint_states subscribers after "
+                f"{SUBSCRIBER_WAIT_LIMIT:g} s (wait_for_subscribers)")
+
     def _physics_thread(self) -> None:
         try:
+            self._wait_for_subscribers()
             self.runner.run_realtime(self._stop)
         except Exception as exc:  # a dead physics thread must not leave a silent node
             self.get_logger().fatal(f"physics loop died: {exc!r}; stopping the sim")

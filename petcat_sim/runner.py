@@ -87,6 +87,10 @@ class SimConfig(ParameterTable):
                             "after as many wall seconds without a command); 0 runs until "
                             "interrupted", low=0.0, high=1e7)
     viewer: bool = param(False, "open MuJoCo's passive viewer (needs a display)")
+    wait_for_subscribers: int = param(
+        0, "realtime mode: hold sim time at 0 until /joint_states has this many subscribers "
+        "(at most 15 s of wall time), so recorders and cameras started alongside see the whole "
+        "run; 0 starts at once", low=0, high=32)
 
 
 class SimSink(Protocol):
