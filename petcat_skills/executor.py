@@ -215,6 +215,22 @@ class SkillExecutorCore:
             mode=self.mode,
         )
 
+    def preload_policies(self) -> list[str]:
+        """Load every learned skill now (torch start-up takes seconds: doing it on the first
+        request would stall the 50 Hz loop long enough for the robot's watchdog to damp).
+        A missing or broken model is not reported here but when its skill is requested, as
+        without preloading. Returns the names of the learned skills now available."""
+        for skill, name in POLICY_FILES.items():
+            if skill in self._skills:
+                continue
+            try:
+                policy = self._load(name)
+            except (manifest.ModelIntegrityError, PolicyFormatError, ValueError, TypeError,
+                    OSError, RuntimeError):
+                continue
+            self._skills[skill] = PolicySkill(skill.skill_name, policy)
+        return [s.skill_name for s in POLICY_FILES if s in self._skills]
+
     def _policy_skill(self, skill: SkillId) -> Skill | None:
         """The learned skill if its model verifies; None (and one warning) otherwise."""
         if skill in self._skills:

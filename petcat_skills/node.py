@@ -195,6 +195,8 @@ class SkillExecutorNode(Node):
         models_dir = pathlib.Path(c.models_dir) if c.models_dir else manifest.MODELS_DIR
         self.core = SkillExecutorCore(models_dir=models_dir, stale_timeout=c.stale_timeout,
                                       initial_skill=c.initial_skill_id)
+        learned = self.core.preload_policies()
+        self.get_logger().info(f"learned skills loaded: {', '.join(learned) or 'none'}")
         self.rejections = RejectionCounter()
         self.counts: collections.Counter = collections.Counter()
         self.clock_mode: str | None = None if c.clock_mode == "auto" else c.clock_mode

@@ -246,3 +246,17 @@ def test_non_finite_state_is_rejected(physics):
     with pytest.raises(NonFiniteError, match="joint position"):
         ex.update_state(bad, 0.0)
     assert ex.state is None and ex.stats.rejected_states == 1
+
+
+def test_preloaded_policies_are_used_without_loading_on_request(tmp_path) -> None:
+    from petcat_skills.executor import SkillExecutorCore
+
+    calls: list[str] = []
+
+    def loader(name: str):
+        calls.append(name)
+        raise FileNotFoundError(name)
+
+    core = SkillExecutorCore(models_dir=tmp_path, policy_loader=loader)
+    assert core.preload_policies() == []
+    assert sorted(calls) == ["crouch.pt", "walk.pt"]
