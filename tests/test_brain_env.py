@@ -262,7 +262,15 @@ def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
     for name in ("episodes.csv", "ppo.csv", "learning_curve.png", "eval.json", "brain.zip",
                  "brain_icm.pt", "checkpoints/progress.json"):
         assert (run / name).exists(), name
-    assert report["skills_installed"] == ["hold", "lie_belly", "stay"]
+    # The learned skills count only where their models are installed in the project.
+    learned = []
+    for skill in ("crouch", "walk"):
+        try:
+            manifest.verified_path(f"{skill}.pt")
+            learned.append(skill)
+        except manifest.ModelIntegrityError:
+            pass
+    assert report["skills_installed"] == sorted(["hold", "lie_belly", "stay", *learned])
 
     resumed = train(replace(args, total_timesteps=128, resume=True, install=True,
                             models_dir=str(models)))
