@@ -168,3 +168,48 @@ def render_default() -> str:
                 lines.append("")
             lines += _entry(node, spec, "    ")
     return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- per-node scripts
+
+#: How long to look for a /clock publisher (discovery takes 0.1-0.9 s here).
+CLOCK_PROBE_S = 2.0
+
+
+def clock_is_published(timeout: float = CLOCK_PROBE_S) -> bool:
+    """True when some node publishes /clock (checked for up to ``timeout`` seconds)."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("clock_probe", context=context)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if node.count_publishers("/clock") > 0:
+                return True
+            time.sleep(0.1)
+        return False
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def resolve_use_sim_time(choice: str, tag: str) -> bool:
+    """``true``/``false`` as given; ``auto``: sim time exactly when a /clock publisher exists."""
+    if choice != "auto":
+        return choice == "true"
+    sim_time = clock_is_published()
+    print(f"[{tag}] /clock {'found' if sim_time else 'not found'}: use_sim_time="
+          f"{str(sim_time).lower()}", flush=True)
+    return sim_time
+
+
+def ros_param_arguments(params: dict[str, object], extra: list[str]) -> list[str]:
+    """``--ros-args -p k:=v ...`` followed by the caller's own ROS arguments."""
+    out = ["--ros-args"]
+    for key, value in params.items():
+        out += ["-p", f"{key}:={value}"]
+    return out + [a for a in extra if a != "--ros-args"]

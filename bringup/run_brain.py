@@ -15,32 +15,15 @@ import argparse
 import os
 import pathlib
 import sys
-import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-#: How long to look for a /clock publisher (discovery takes 0.1-0.9 s here).
-CLOCK_PROBE_S = 2.0
-
-
-def clock_is_published(timeout: float = CLOCK_PROBE_S) -> bool:
-    """True when some node publishes /clock (checked for up to ``timeout`` seconds)."""
-    import rclpy
-    from rclpy.context import Context
-
-    context = Context()
-    rclpy.init(context=context)
-    try:
-        node = rclpy.create_node("brain_clock_probe", context=context)
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if node.count_publishers("/clock") > 0:
-                return True
-            time.sleep(0.1)
-        return False
-    finally:
-        rclpy.shutdown(context=context)
+from bringup.node_config import (  # noqa: E402
+    CLOCK_PROBE_S,
+    resolve_use_sim_time,
+    ros_param_arguments,
+)
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
@@ -74,21 +57,13 @@ def ros_arguments(args: argparse.Namespace, sim_time: bool, extra: list[str]) ->
         params["attractor_enabled"] = "false"
     if args.no_mood:
         params["mood_enabled"] = "false"
-    out = ["--ros-args"]
-    for k, v in params.items():
-        out += ["-p", f"{k}:={v}"]
-    return out + [a for a in extra if a != "--ros-args"]
+    return ros_param_arguments(params, extra)
 
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if args.use_sim_time == "auto":
-        sim_time = clock_is_published()
-        print(f"[run_brain] /clock {'found' if sim_time else 'not found'}: use_sim_time="
-              f"{str(sim_time).lower()}", flush=True)
-    else:
-        sim_time = args.use_sim_time == "true"
+    sim_time = resolve_use_sim_time(args.use_sim_time, "run_brain")
     from petcat_brain.node import main as brain_main
 
     return brain_main(["run_brain", *ros_arguments(args, sim_time, extra)])

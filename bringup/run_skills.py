@@ -21,7 +21,11 @@ import sys
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bringup.run_brain import CLOCK_PROBE_S, clock_is_published  # noqa: E402
+from bringup.node_config import (  # noqa: E402
+    CLOCK_PROBE_S,
+    resolve_use_sim_time,
+    ros_param_arguments,
+)
 from petcat_skills.params import CLOCK_MODES, INITIAL_SKILLS  # noqa: E402
 
 
@@ -52,21 +56,13 @@ def ros_arguments(args: argparse.Namespace, sim_time: bool, extra: list[str]) ->
         params["initial_skill"] = args.skill
     if args.models_dir is not None:
         params["models_dir"] = str(args.models_dir.resolve())
-    out = ["--ros-args"]
-    for k, v in params.items():
-        out += ["-p", f"{k}:={v}"]
-    return out + [a for a in extra if a != "--ros-args"]
+    return ros_param_arguments(params, extra)
 
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if args.use_sim_time == "auto":
-        sim_time = clock_is_published()
-        print(f"[run_skills] /clock {'found' if sim_time else 'not found'}: use_sim_time="
-              f"{str(sim_time).lower()}", flush=True)
-    else:
-        sim_time = args.use_sim_time == "true"
+    sim_time = resolve_use_sim_time(args.use_sim_time, "run_skills")
     from petcat_skills.node import main as skills_main
 
     return skills_main(["run_skills", *ros_arguments(args, sim_time, extra)])
