@@ -19,6 +19,7 @@ import torch
 from petcat_brain.brain_core import BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_msgs_py import manifest
+from petcat_msgs_py.types import SkillId
 
 ICM_MODEL = "brain_icm.pt"
 TERMS = ("reward", "curiosity", "comfort", "play", "hold")
@@ -121,3 +122,12 @@ def load_icm(models_dir: pathlib.Path = manifest.MODELS_DIR) -> dict:
     """The committed curiosity model, sha256-checked (weights only, no code is unpickled)."""
     path = manifest.verified_path(ICM_MODEL, models_dir)
     return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def trained_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozenset[SkillId] | None:
+    """The skills the committed brain was trained with (its manifest entry), or None."""
+    entry = manifest.read_manifest(models_dir)["models"].get("brain.zip", {})
+    names = entry.get("trained_with_skills")
+    if names is None:
+        return None
+    return frozenset(SkillId[n.upper()] for n in names)

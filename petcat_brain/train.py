@@ -27,7 +27,7 @@ import shlex
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 import torch
@@ -105,8 +105,6 @@ def make_vec_env(args: Args):
     def factory(rank: int):
         def make() -> Monitor:
             torch.set_num_threads(1)
-            from dataclasses import replace
-
             return Monitor(BrainEnv(replace(config, icm_seed=args.seed + rank)))
         return make
 
@@ -324,15 +322,17 @@ def train(args: Args) -> dict:
     model_path = run_dir / BRAIN_MODEL
     model.save(model_path)
     icm_state = icm_states(venv)[0]
-    skills = sorted(s.skill_name for s in venv.get_attr("skills")[0])
+    trained_with = venv.get_attr("skills")[0]
+    skills = sorted(s.skill_name for s in trained_with)
     venv.close()
     save_icm(icm_state, run_dir / ICM_MODEL)
 
     t_eval = time.perf_counter()
     seeds = [args.eval_seed + i for i in range(args.eval_episodes)]
+    # Both policies get the skills training had, even if a model lands or goes meanwhile.
     results = evaluate({"uniform-random": RandomPolicy(args.eval_seed),
                         "trained": SB3Policy(model_path, seed=args.eval_seed)},
-                       seeds, env_config(args), icm_state)
+                       seeds, replace(env_config(args), skills=trained_with), icm_state)
     summary = summarize(results)
     eval_wall = time.perf_counter() - t_eval
     (run_dir / "eval.json").write_text(json.dumps(
@@ -380,7 +380,7 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
         "eval": report["eval"], "eval_wall_s": report["eval_wall_s"],
         "eval_command": "python scripts/eval_brain.py",
         "budget": budget_note(report["env_steps_per_s"], report["env_steps"],
-                              report["stopped_by_wall_limit"]),
+                              report["stopped_by_wall_limit"], report["skills_installed"]),
     }, models_dir=models_dir)
     manifest.record(ICM_MODEL, {
         **common,
@@ -391,9 +391,10 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
     print(f"installed {models_dir / BRAIN_MODEL} and {models_dir / ICM_MODEL}", flush=True)
 
 
-def budget_note(steps_per_s: float, env_steps: int, stopped: bool) -> str:
+def budget_note(steps_per_s: float, env_steps: int, stopped: bool, skills: list[str]) -> str:
     """Why the budget is what it is, with this run's measurement (goes into the manifest)."""
     paper_hours = 150_000 / max(steps_per_s, 1e-9) / 3600.0
+    missing = [s for s in ("walk", "crouch") if s not in skills]
     return (
         "One env step = one decision = 1.5-4 s (mean 2.75 s) of physics: about 140 control "
         "ticks of the skill executor + 5 mj_steps each, all in Python on one core. This run "
@@ -402,9 +403,11 @@ def budget_note(steps_per_s: float, env_steps: int, stopped: bool) -> str:
         f"{paper_hours:.1f} h. The brain is trained on physics only (no kinematic stage) for "
         f"{env_steps} steps, which fit the 30-min budget"
         + (" (stopped by the wall-clock limit)" if stopped else "")
-        + ". With walk and crouch not installed only HOLD, stay and lie_belly act, so the "
-        "problem is small; see brain_learning_curve.png and the eval (trained vs "
-        "uniform-random on common seeds). Retrain when walk/crouch land."
+        + f". Skills usable in training: {', '.join(skills)}"
+        + (f" ({' and '.join(missing)} not installed, masked to HOLD: retrain when "
+           f"{'it lands' if len(missing) == 1 else 'they land'})" if missing else "")
+        + ". See brain_learning_curve.png and the eval (trained vs uniform-random on common "
+        "seeds)."
     )
 
 

@@ -22,8 +22,8 @@ from dataclasses import asdict
 import torch
 
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
-from petcat_brain.env import BrainEnvConfig
-from petcat_brain.evaluate import evaluate, format_table, load_icm, summarize
+from petcat_brain.env import BrainEnvConfig, installed_skills
+from petcat_brain.evaluate import evaluate, format_table, load_icm, summarize, trained_skills
 from petcat_msgs_py import manifest
 
 
@@ -35,6 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episode-decisions", type=int, default=128)
     p.add_argument("--models-dir", default=str(manifest.MODELS_DIR))
     p.add_argument("--frozen-icm", action="store_true", help="do not let the ICM learn")
+    p.add_argument("--record", action="store_true",
+                   help="write this evaluation into the models/brain.zip manifest entry")
     p.add_argument("--out", default="runs/brain_eval.json")
     args = p.parse_args(argv)
     models_dir = pathlib.Path(args.models_dir)
@@ -45,7 +47,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"eval_brain: {exc}", flush=True)
         return 2
     seeds = [args.seed + i for i in range(args.episodes)]
-    config = BrainEnvConfig(max_decisions=args.episode_decisions, models_dir=models_dir)
+    # Both policies act through the masks the brain was trained with.
+    skills = trained_skills(models_dir)
+    installed = installed_skills(models_dir)
+    if skills is not None and skills != installed:
+        print(f"WARNING: {BRAIN_MODEL} was trained with {sorted(s.skill_name for s in skills)}, "
+              f"installed now: {sorted(s.skill_name for s in installed)}; evaluating with the "
+              "training skills. Retrain with `python scripts/train_brain.py`.", flush=True)
+    config = BrainEnvConfig(max_decisions=args.episode_decisions, models_dir=models_dir,
+                            skills=skills)
     t0 = time.perf_counter()
     results = evaluate({"uniform-random": RandomPolicy(args.seed),
                         "trained": SB3Policy(model, seed=args.seed)}, seeds, config, icm,
@@ -59,6 +69,18 @@ def main(argv: list[str] | None = None) -> int:
     out.write_text(json.dumps({"seeds": seeds, "summary": summary, "episodes": {
         k: [asdict(r) for r in v] for k, v in results.items()}}, indent=2))
     print(f"wrote {out}")
+    if args.record:
+        entry = dict(manifest.read_manifest(models_dir)["models"][BRAIN_MODEL])
+        entry.pop("sha256", None)
+        entry["eval"] = {"seeds": [seeds[0], seeds[-1]],
+                         "episode_decisions": args.episode_decisions,
+                         "icm": "frozen" if args.frozen_icm else "online from brain_icm.pt",
+                         **summary}
+        entry["eval_command"] = "python scripts/eval_brain.py " + " ".join(
+            a for a in (argv if argv is not None else sys.argv[1:]) if a != "--record")
+        entry["eval_command"] = entry["eval_command"].strip()
+        manifest.record(BRAIN_MODEL, entry, models_dir=models_dir)
+        print(f"recorded the evaluation in {models_dir / manifest.MANIFEST_NAME}")
     return 0
 
 
