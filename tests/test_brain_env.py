@@ -342,3 +342,13 @@ def test_evaluation_episodes_are_paired_and_independent_of_order(tmp_path):
     summary = summarize(ab)
     assert summary["lie"]["paired_diff_vs_random"]["mean"] == pytest.approx(
         np.mean([b.reward - a.reward for a, b in zip(ab["random"], ab["lie"], strict=True)]))
+
+
+def test_evaluation_masks_are_the_training_skills(tmp_path):
+    from petcat_brain.evaluate import trained_skills
+
+    assert trained_skills(tmp_path) is None
+    (tmp_path / "brain.zip").write_bytes(b"x")
+    manifest.record("brain.zip", {"trained_with_skills": ["crouch", "hold", "lie_belly",
+                                                          "stay"]}, models_dir=tmp_path)
+    assert trained_skills(tmp_path) == SCRIPTED | {SkillId.CROUCH}
