@@ -67,15 +67,17 @@ class Args:
     """torch threads (the machine is shared: one core by default)"""
     smoke: bool = False
     """tiny everything (seconds), for CI; exports into the run dir, not models/"""
-    dagger_iterations: int = 12
+    dagger_iterations: int = 16
     dagger_steps: int = 15_000
     """control steps per DAgger iteration"""
-    dagger_updates: int = 400
+    dagger_updates: int = 500
     """gradient steps per DAgger iteration"""
-    finetune_steps: int = 600_000
+    finetune_steps: int = 200_000
     finetune_envs: int = 8
-    bc_coef: float = 2.0
+    bc_coef: float = 20.0
     """behaviour-cloning anchor weight in the fine-tune"""
+    actor_lr: float = 1e-5
+    """fine-tune learning rate of the gait network"""
     export: str = "models/walk.pt"
     """where the policy goes (relative to the repository)"""
 
@@ -143,7 +145,7 @@ class Run:
         missing, unexpected = policy.load_state_dict(saved["state"], strict=False)
         # buffers newer than a checkpoint keep the values the constructor gave them
         if unexpected or set(missing) - {"command_map.residual", "command_map.teacher_limit",
-                                         "command_map.moving"}:
+                                         "command_map.moving", "measured"}:
             raise RuntimeError(f"{name}: not a walk policy of this version "
                                f"(missing {missing}, unexpected {unexpected})")
         return policy.eval(), saved["calibration"]
@@ -166,7 +168,8 @@ def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneCon
                           steps_per_iteration=args.dagger_steps,
                           updates_per_iteration=args.dagger_updates, seed=args.seed, env=env)
     finetune = FinetuneConfig(total_steps=args.finetune_steps, num_envs=args.finetune_envs,
-                              bc_coef=args.bc_coef, seed=args.seed, env=env)
+                              bc_coef=args.bc_coef, actor_lr=args.actor_lr, seed=args.seed,
+                              env=env)
     if args.smoke:
         dagger = dataclasses.replace(dagger, iterations=2, steps_per_iteration=150,
                                      updates_per_iteration=20, batch_size=128,

@@ -45,7 +45,7 @@ class WalkPolicy(nn.Module):
         self.last_start: int = LAST_ACTION.start
         #: the last action ends where the command begins
         self.last_stop: int = LAST_ACTION.stop
-        self.measured: list[int] = list(MEASURED_VELOCITY)
+        self.register_buffer("measured", torch.tensor(MEASURED_VELOCITY, dtype=torch.long))
 
     def set_normalization(self, mean: torch.Tensor, std: torch.Tensor) -> None:
         self.obs_mean.copy_(mean)
@@ -53,7 +53,8 @@ class WalkPolicy(nn.Module):
 
     def gait_inputs(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(gait-network observation, alpha) of shared observations."""
-        command, alpha = self.command_map(obs[:, self.last_stop:], obs[:, self.measured])
+        command, alpha = self.command_map(obs[:, self.last_stop:],
+                                          obs.index_select(1, self.measured))
         x = torch.cat([obs[:, :self.last_start], obs[:, self.last_start:self.last_stop] / alpha,
                        command], dim=1)
         return x, alpha
