@@ -261,7 +261,8 @@ class BrainEnv(gym.Env):
             self.log.decisions.append({
                 "time": now, "mode": self._mode_name(), "policy": proposed.skill_name,
                 "proposed": decision.proposed.skill_name, "skill": decision.skill.skill_name,
-                "outcome": outcome, "goal": decision.goal[:2].round(3).tolist()})
+                "outcome": outcome, "goal": decision.goal[:2].round(3).tolist(),
+                "waited_for_get_up": self._waited_for_get_up})
 
         terms = StepTerms()
         self._run_periods(terms)
@@ -300,6 +301,7 @@ class BrainEnv(gym.Env):
     def _run_periods(self, terms: StepTerms) -> None:
         """Run to the next decision: one period, plus fresh ones while get_up is active."""
         waited_from = self.physics.time
+        self._waited_for_get_up = False
         cfg = self.config
         end = np.inf if cfg.max_sim_time is None else self._start_time + cfg.max_sim_time
         while True:
@@ -311,6 +313,7 @@ class BrainEnv(gym.Env):
             if not self._getting_up() or self._out_of_time():
                 return
             self.log.skipped_for_get_up += 1
+            self._waited_for_get_up = True
             if self._now - waited_from > GET_UP_TIMEOUT_S:
                 self._truncated_get_up = True
                 return

@@ -123,7 +123,11 @@ def measure(env: BrainEnv, start: float, end: float) -> dict:
     walk_decided = sum(1 for d in decisions if d["mode"] in NO_WALK_MODES and d["skill"] == "walk")
     walk_switched = sum(n for (mode, skill), n in dispatches.items()
                         if mode in NO_WALK_MODES and skill == "walk")
-    periods = np.diff([d["time"] for d in decisions]) if len(decisions) > 1 else np.array([])
+    # A decision deferred while get_up stands the robot up is not a period the brain drew:
+    # the gap before it spans one period or more plus the get_up, so it is left out here.
+    periods = np.array([b["time"] - a["time"] for a, b in zip(decisions, decisions[1:],
+                                                               strict=False)
+                        if not b.get("waited_for_get_up", False)])
 
     by_mode: dict[str, dict[str, int]] = {}
     for (mode, skill), n in dispatches.items():
