@@ -12,6 +12,7 @@ are tested first, without ROS.
 from __future__ import annotations
 
 import math
+import pathlib
 import signal
 import subprocess
 import sys
@@ -32,9 +33,9 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String, UInt8  # noqa: E402
 
-from petcat_msgs_py import codec, qos, robot, topics  # noqa: E402
+from petcat_msgs_py import codec, manifest, qos, robot, topics  # noqa: E402
 from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
-from petcat_msgs_py.types import SkillId  # noqa: E402
+from petcat_msgs_py.types import Mode, SkillId  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
 from petcat_skills.node import (  # noqa: E402
     NODE_NAME,
@@ -45,6 +46,7 @@ from petcat_skills.node import (  # noqa: E402
     peek_stamp_ns,
 )
 from petcat_skills.params import ConfigError, ExecutorConfig  # noqa: E402
+from petcat_skills.skills.policy_skill import WALK_SPEED  # noqa: E402
 
 MS = 1_000_000  # ns
 #: The sim seed whose fallen initial pose lands the robot on its back (checked in the test).
@@ -560,6 +562,64 @@ class TestRealtime:
         # And a good request still works.
         g.request(SkillId.LIE_BELLY)
         g.spin_until(lambda: g.active[-1] == "lie_belly", 5.0, "lie_belly")
+
+
+def _installed_walk() -> pathlib.Path:
+    """The project's verified models/ folder, or a skip naming why and the fix."""
+    try:
+        manifest.verified_path("walk.pt")
+    except manifest.ModelIntegrityError as err:
+        pytest.skip(f"no verified walk policy to walk with: {err}")
+    return manifest.MODELS_DIR
+
+
+@pytest.fixture
+def fresh_lockstep_sim():
+    """A lockstep sim for one test: the robot starts at the origin, whatever ran before."""
+    yield from _sim_fixture(clock_mode="lockstep")
+
+
+def _base_xy(g: Graph) -> np.ndarray:
+    return g.node.core.state.base.position[:2].copy()
+
+
+class TestWalkOnTheGraph:
+    def test_walks_to_a_goal_at_the_modes_speed_and_cmd_vel_overrides(self, fresh_lockstep_sim,
+                                                                      make_graph):
+        g = make_graph(fresh_lockstep_sim, models_dir=str(_installed_walk()))
+        g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
+        g.wait_connected()
+        g.pub_mode.publish(String(data="EXPLORING"))
+        g.spin_until(lambda: g.node.core.mode.value == "EXPLORING", 5.0, "mode EXPLORING")
+        start, t0 = _base_xy(g), g.node.core.state.stamp
+        goal = start + np.array([2.0, 0.0])
+        g.pub_goal.publish(codec.encode_point(np.array([*goal, 0.0]), t0))
+        g.request(SkillId.WALK)
+
+        def distance() -> float:
+            return float(np.hypot(*(goal - _base_xy(g))))
+
+        g.spin_until(lambda: distance() < 0.15, 60.0, "the goal 2 m away")
+        took = g.node.core.state.stamp - t0
+        speed = WALK_SPEED[Mode.EXPLORING]
+        # Start-up and the slow-down over the last metres included: the whole trip at
+        # 75-125 % of the mode's speed.
+        assert 0.75 * speed <= (2.0 - 0.15) / took <= 1.25 * speed, took
+        g.spin_ticks(100)  # it stops there, standing
+        assert distance() < 0.15 and g.node.core.stats.falls_detected == 0
+        assert gravity_z(g) < -0.95 and trunk_height(g) > 0.2
+
+        # /cmd_vel overrides the goal while it keeps coming: backwards, away from it.
+        end = g.node.core.state.stamp + 2.0
+        while g.node.core.state.stamp < end:
+            g.pub_cmd_vel.publish(codec.encode_twist(-0.5, 0.0, 0.0))
+            g.spin_until(lambda s=g.node.core.state.stamp: g.node.core.state.stamp > s + 0.02,
+                         10.0, "ticks while driving by /cmd_vel")
+        assert distance() > 0.5, "walk followed the goal, not the fresh /cmd_vel"
+        # Once it stops coming, walk goes back to the goal.
+        g.spin_until(lambda: distance() < 0.15, 60.0, "the goal again after /cmd_vel stopped")
+        assert g.node.core.stats.falls_detected == 0
+        assert g.active[-1] == "walk"
 
 
 @pytest.mark.parametrize(
