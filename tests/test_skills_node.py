@@ -11,6 +11,7 @@ are tested first, without ROS.
 
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 import signal
@@ -633,3 +634,20 @@ def test_bad_parameters_exit_with_a_clear_error(param, needle):
                          cwd=REPO, capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stdout + out.stderr
     assert "bad parameter" in out.stdout and needle in out.stdout, out.stdout + out.stderr
+
+
+def test_goal_following_eval_script_reports_one_trial(tmp_path):
+    """scripts/eval_goal_following.py (the README's graph numbers) end to end, one trial."""
+    models = _installed_walk()
+    out = tmp_path / "goal.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "eval_goal_following.py"), "--modes", "PLAYING",
+         "--directions", "0", "--settle", "0.5", "--models-dir", str(models), "--out", str(out)],
+        cwd=REPO, capture_output=True, text=True, timeout=240)
+    report = json.loads(out.read_text())
+    (row,) = report["trials"]
+    assert row["mode"] == "PLAYING" and row["mode_speed"] == WALK_SPEED[Mode.PLAYING]
+    assert {"reached", "cruise_speed", "final_distance", "fell", "watchdog_trips"} <= set(row)
+    assert "reached" in proc.stdout and "wrote" in proc.stdout, proc.stdout + proc.stderr
+    # Exit status 0 only when every trial reached its goal without a fall.
+    assert (proc.returncode == 0) == (row["reached"] and not row["fell"]), proc.stderr
