@@ -38,17 +38,18 @@ from std_msgs.msg import Float32MultiArray, String, UInt8
 from visualization_msgs.msg import MarkerArray
 
 from petcat_brain.brain_core import BrainConfig, BrainCore, Decision, load_policy
+from petcat_brain.installed import installed_skills
 from petcat_brain.observation import ObservationInputs
 from petcat_brain.params import BrainParams
-from petcat_msgs_py import codec, qos, topics
+from petcat_msgs_py import codec, manifest, qos, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.entities import decode_entities
-from petcat_msgs_py.errors import ContractError, UnknownIdError
+from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.manifest import ModelIntegrityError
 from petcat_msgs_py.params import ConfigError
 from petcat_msgs_py.ros_main import run_node
 from petcat_msgs_py.ros_params import declare_parameters
-from petcat_msgs_py.types import ACTIVE_SKILLS, MOOD_LABELS, BaseSample, Mood
+from petcat_msgs_py.types import MOOD_LABELS, BaseSample, Mood, SkillId
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
 from petcat_skills.fall import FALLEN_GRAVITY_Z
 
@@ -90,8 +91,14 @@ class BrainNode(Node):
                 forced_mode=p.forced,
             ),
             policy=policy,
+            installed=installed_skills(),
         )
         self.get_logger().info(f"policy: {policy.name}")
+        missing = sorted(s.skill_name for s in SkillId if s not in self.core.installed)
+        if missing:
+            self.get_logger().warning(
+                f"no verified policy for {', '.join(missing)} in {manifest.MODELS_DIR}: those "
+                "decisions become HOLD, as in training (see README 'Retraining')")
 
         self._base: BaseSample | None = None
         self._base_at = -math.inf
@@ -223,6 +230,8 @@ class BrainNode(Node):
         self.last_decision = decision
         self.counts["decisions"] += 1
         self.counts[f"outcome/{decision.outcome.value}"] += 1
+        if decision.not_installed:
+            self.counts["masked_not_installed"] += 1
         self.get_logger().debug(
             f"{decision.mode.value if decision.mode else '-'}: {decision.proposed.skill_name}"
             f" -> {decision.skill.skill_name} ({decision.outcome.value}), goal "
@@ -303,9 +312,7 @@ class BrainNode(Node):
         self._play_target, self._play_target_at = xyz, self._now()
 
     def _on_active_skill(self, msg: String) -> None:
-        name = str(getattr(msg, "data", ""))
-        if name not in ACTIVE_SKILLS:
-            raise UnknownIdError(f"active skill {name!r} is not one of {list(ACTIVE_SKILLS)}")
+        name = codec.decode_active_skill(msg)
         if name != self._active_skill:
             if name == GET_UP:
                 self.get_logger().info("get_up active: the brain waits")

@@ -30,8 +30,10 @@ from petcat_msgs_py.errors import (
     JointNameError,
     LayoutError,
     RangeError,
+    UnknownIdError,
 )
 from petcat_msgs_py.types import (
+    ACTIVE_SKILLS,
     MOOD_LABELS,
     BaseSample,
     ImuSample,
@@ -64,6 +66,19 @@ def stamp_from_msg(stamp: object) -> float:
         raise ContractError("header.stamp is not a builtin_interfaces/Time") from None
 
 
+def _checked_stamp(header: object, what: str) -> float:
+    """``header.stamp`` in seconds; a negative time or nanosec >= 1e9 is a RangeError (a
+    robot clock never reads that, and such a stamp would pass any staleness check)."""
+    try:
+        sec, nanosec = int(header.stamp.sec), int(header.stamp.nanosec)
+    except (AttributeError, TypeError, ValueError):
+        raise ContractError(f"{what}: header.stamp is not a builtin_interfaces/Time") from None
+    if sec < 0 or not 0 <= nanosec < 1_000_000_000:
+        raise RangeError(f"{what}: header.stamp (sec {sec}, nanosec {nanosec}) is not a valid "
+                         "time: sec must be >= 0 and nanosec in [0, 1e9)")
+    return sec + nanosec * 1e-9
+
+
 def _quat_from_msg(q: object, what: str) -> np.ndarray:
     """geometry_msgs/Quaternion (x, y, z, w) -> unit (w, x, y, z)."""
     try:
@@ -89,6 +104,26 @@ def _vec3(v: object, what: str) -> np.ndarray:
 
 def _set_vec3(v_msg: object, values: np.ndarray) -> None:
     v_msg.x, v_msg.y, v_msg.z = (float(v) for v in values)
+
+
+# Plausibility bounds on robot state: far beyond anything a Go1 or the sim reports (a
+# falling robot included), so only absurd values trip them (wrong units, uninitialised
+# memory, an overflow upstream). Finite but absurd values must not reach a policy.
+JOINT_POSITION_MARGIN = 1.0  # rad beyond the joint limits
+MAX_JOINT_VELOCITY = 1e3  # rad/s
+MAX_JOINT_EFFORT = 1e3  # Nm
+MAX_ANGULAR_VELOCITY = 1e3  # rad/s
+MAX_ACCELERATION = 1e5  # m/s^2
+MAX_ODOM_DISTANCE = 1e4  # m from the odom origin
+MAX_LINEAR_VELOCITY = 1e2  # m/s
+
+
+def _check_magnitude(values: np.ndarray, limit: float, what: str) -> np.ndarray:
+    worst = float(np.max(np.abs(values))) if values.size else 0.0
+    if worst > limit:
+        raise RangeError(f"{what}: |value| {worst:.4g} exceeds the plausible {limit:g}; check "
+                         "units and the sender")
+    return values
 
 
 def _check_frame(header: object, expected: str, what: str) -> None:
@@ -176,7 +211,17 @@ def decode_joint_state(msg: object) -> tuple[float, JointSample]:
     pos = as_vector(position, n, "joint state position")[order]
     vel = as_vector(velocity, n, "joint state velocity")[order]
     eff = np.zeros(n) if len(effort) == 0 else as_vector(effort, n, "joint state effort")[order]
-    return stamp_from_msg(header.stamp), JointSample(pos, vel, eff)
+    lower = robot.JOINT_LOWER - JOINT_POSITION_MARGIN
+    upper = robot.JOINT_UPPER + JOINT_POSITION_MARGIN
+    outside = (pos < lower) | (pos > upper)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise RangeError(f"joint state position[{robot.JOINT_NAMES[i]}] = {pos[i]:.4g} is outside "
+                         f"[{lower[i]:.4g}, {upper[i]:.4g}] (the joint limits "
+                         f"+- {JOINT_POSITION_MARGIN:g} rad); check units and joint order")
+    _check_magnitude(vel, MAX_JOINT_VELOCITY, "joint state velocity")
+    _check_magnitude(eff, MAX_JOINT_EFFORT, "joint state effort")
+    return _checked_stamp(header, "joint state"), JointSample(pos, vel, eff)
 
 
 def encode_imu(state: RobotState) -> Imu:
@@ -198,10 +243,12 @@ def decode_imu(msg: object) -> tuple[float, ImuSample]:
     _check_frame(header, topics.IMU_FRAME, "imu")
     sample = ImuSample(
         orientation=_quat_from_msg(orientation, "imu orientation"),
-        angular_velocity=_vec3(gyro, "imu angular_velocity"),
-        linear_acceleration=_vec3(accel, "imu linear_acceleration"),
+        angular_velocity=_check_magnitude(_vec3(gyro, "imu angular_velocity"),
+                                          MAX_ANGULAR_VELOCITY, "imu angular_velocity"),
+        linear_acceleration=_check_magnitude(_vec3(accel, "imu linear_acceleration"),
+                                             MAX_ACCELERATION, "imu linear_acceleration"),
     )
-    return stamp_from_msg(header.stamp), sample
+    return _checked_stamp(header, "imu"), sample
 
 
 def encode_odometry(state: RobotState) -> Odometry:
@@ -226,12 +273,15 @@ def decode_odometry(msg: object) -> tuple[float, BaseSample]:
     if child != topics.BASE_FRAME:
         raise FrameError(f"odometry: child_frame_id {child!r}, expected {topics.BASE_FRAME!r}")
     sample = BaseSample(
-        position=_vec3(pose.position, "odometry position"),
+        position=_check_magnitude(_vec3(pose.position, "odometry position"),
+                                  MAX_ODOM_DISTANCE, "odometry position"),
         orientation=_quat_from_msg(pose.orientation, "odometry orientation"),
-        linear_velocity=_vec3(twist.linear, "odometry linear velocity"),
-        angular_velocity=_vec3(twist.angular, "odometry angular velocity"),
+        linear_velocity=_check_magnitude(_vec3(twist.linear, "odometry linear velocity"),
+                                         MAX_LINEAR_VELOCITY, "odometry linear velocity"),
+        angular_velocity=_check_magnitude(_vec3(twist.angular, "odometry angular velocity"),
+                                          MAX_ANGULAR_VELOCITY, "odometry angular velocity"),
     )
-    return stamp_from_msg(header.stamp), sample
+    return _checked_stamp(header, "odometry"), sample
 
 
 def encode_robot_state(state: RobotState) -> tuple[JointState, Imu, Odometry]:
@@ -284,6 +334,14 @@ def decode_mode(msg: object) -> Mode:
     return Mode.parse(getattr(msg, "data", ""))
 
 
+def decode_active_skill(msg: object) -> str:
+    """/petcat/active_skill -> one of ACTIVE_SKILLS, or UnknownIdError naming them."""
+    name = str(getattr(msg, "data", ""))
+    if name not in ACTIVE_SKILLS:
+        raise UnknownIdError(f"active skill {name!r} is not one of {list(ACTIVE_SKILLS)}")
+    return name
+
+
 def encode_point(xyz: np.ndarray, stamp: float, frame: str = topics.ODOM_FRAME) -> PointStamped:
     msg = PointStamped()
     msg.header.stamp = stamp_to_msg(stamp)
@@ -306,7 +364,7 @@ def decode_point(msg: object, what: str = "goal") -> tuple[float, np.ndarray]:
     xyz = _vec3(point, what)
     if np.linalg.norm(xyz) > MAX_GOAL_DISTANCE:
         raise RangeError(f"{what}: {xyz.tolist()} is more than {MAX_GOAL_DISTANCE} m from odom")
-    return stamp_from_msg(header.stamp), xyz
+    return _checked_stamp(header, what), xyz
 
 
 # Manual velocity override limits (the walk policy's command range).

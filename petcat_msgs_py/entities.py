@@ -19,7 +19,7 @@ import numpy as np
 from visualization_msgs.msg import Marker, MarkerArray
 
 from petcat_msgs_py import topics
-from petcat_msgs_py.codec import stamp_to_msg
+from petcat_msgs_py.codec import MAX_GOAL_DISTANCE, stamp_to_msg
 from petcat_msgs_py.errors import (
     ContractError,
     FrameError,
@@ -125,6 +125,9 @@ def decode_entities(msg: object) -> list[Entity]:
             raise RangeError(f"{what}: entities are axis-aligned; orientation must be identity")
         if np.any(size <= 0.0):
             raise RangeError(f"{what}: scale {size.tolist()} must be positive")
+        if np.abs(center).max() > MAX_GOAL_DISTANCE or size.max() > 2.0 * MAX_GOAL_DISTANCE:
+            raise RangeError(f"{what}: position {center.tolist()} or scale {size.tolist()} "
+                             f"is beyond {MAX_GOAL_DISTANCE:g} m: not a thing in the room")
         center.setflags(write=False)
         half = size / 2.0
         half.setflags(write=False)
