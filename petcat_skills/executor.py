@@ -20,6 +20,12 @@ What the core guarantees, tick by tick:
 - **Stale state.** No fresh robot state for ``STALE_STATE_TIMEOUT`` -> a damping command,
   active skill ``damping`` and ``out.error`` set; on fresh state the skill is re-activated
   from where the robot is, blended up from limp.
+- **No brain, no walking.** Without a skill request, goal or /cmd_vel for
+  ``decision_timeout`` (robot-state) seconds a requested ``walk`` gives way to ``stay`` until
+  the next request: a dead brain must not leave the robot walking.
+- **Collapsed, then asked to stand.** A ``stay`` or ``walk`` request while the legs are
+  folded under the trunk, where no skill of this executor put them (the robot's watchdog
+  damped it while the executor was down or the state stale), runs ``get_up`` first.
 - **Missing policies.** Requesting ``walk`` or ``crouch`` without a verified
   ``models/walk.pt`` / ``models/crouch.pt`` warns once (naming the file and the fix) and
   holds ``stay``.
@@ -55,6 +61,19 @@ STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
 #: Model file of each learned skill under models/.
 POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
 DAMPING = "damping"
+#: No request for this long (robot-state s) -> walk gives way to stay (twice the brain's
+#: longest decision period, 4 s).
+DECISION_TIMEOUT = 8.0
+#: Thigh and calf joints all within this (rad) of BELLY_POSE: the legs are folded under a
+#: trunk that lies on the floor (a damped collapse ends there; crouch stays above 0.3 rad).
+FOLDED_TOLERANCE = 0.3
+_THIGH_CALF = np.array([i % 3 != 0 for i in range(robot.NUM_JOINTS)])
+
+
+def is_folded(state: RobotState) -> bool:
+    """The legs are folded under the trunk, as in the belly pose."""
+    error = np.abs(state.joints.position - robot.BELLY_POSE)[_THIGH_CALF]
+    return bool(np.all(error < FOLDED_TOLERANCE))
 
 PolicyLoader = Callable[[str], LoadedPolicy]
 
@@ -72,6 +91,8 @@ class ExecutorStats:
     rejected_requests: int = 0
     rejected_states: int = 0
     skill_failures: int = 0
+    decision_timeouts: int = 0
+    collapse_get_ups: int = 0
     policy_missing: dict[str, str] = field(default_factory=dict)
 
 
@@ -99,10 +120,12 @@ class SkillExecutorCore:
         stale_timeout: float = STALE_STATE_TIMEOUT,
         initial_skill: SkillId = SkillId.STAY,
         get_up_frames: keyframes.GetUpKeyframes = keyframes.GET_UP,
+        decision_timeout: float = DECISION_TIMEOUT,
     ) -> None:
         self.models_dir = pathlib.Path(models_dir)
         self._load = policy_loader or (lambda name: load_policy(name, self.models_dir))
         self.stale_timeout = float(stale_timeout)
+        self.decision_timeout = float(decision_timeout)
         self.stats = ExecutorStats()
         self.blender = Blender()
         self.stay = StaySkill()
@@ -123,6 +146,9 @@ class SkillExecutorCore:
         self._stale = False
         self._force_get_up = False
         self._warnings: list[str] = []
+        self._requested_at: float | None = None  # robot-state time of the last request
+        self._walk_timed_out = False
+        self._lowered_by_skill = False  # a skill here (lie_belly, crouch) lowered the trunk
 
     # ------------------------------------------------------------------ inputs
     def request_skill(self, value: int | SkillId) -> SkillId:
@@ -132,9 +158,20 @@ class SkillExecutorCore:
         except ContractError:
             self.stats.rejected_requests += 1
             raise
+        self._note_request()
         if skill != SkillId.HOLD:
             self.requested = skill
+        if (skill in (SkillId.STAY, SkillId.WALK) and self.state is not None
+                and not self._lowered_by_skill and self.active is not self.get_up
+                and is_folded(self.state)):
+            # Folded legs that no skill here chose: the robot collapsed under damping.
+            self.stats.collapse_get_ups += 1
+            self._force_get_up = True
         return skill
+
+    def _note_request(self) -> None:
+        self._requested_at = None if self.state is None else self.state.stamp
+        self._walk_timed_out = False
 
     def recover(self) -> None:
         """Run ``get_up`` from the next tick on, fallen or not (a tangled belly-down robot is
@@ -148,6 +185,7 @@ class SkillExecutorCore:
         except ContractError:
             self.stats.rejected_requests += 1
             raise
+        self._note_request()
 
     def set_cmd_vel(self, velocity: object, now: float) -> None:
         """Manual (vx, vy, wz) for ``walk``; overrides the goal while fresh."""
@@ -157,6 +195,7 @@ class SkillExecutorCore:
             self.stats.rejected_requests += 1
             raise
         self._cmd_vel_at = float(now)
+        self._note_request()
 
     def set_mode(self, mode: Mode | str) -> None:
         try:
@@ -196,6 +235,8 @@ class SkillExecutorCore:
             "rejected_requests": str(st.rejected_requests),
             "rejected_states": str(st.rejected_states),
             "skill_failures": str(st.skill_failures),
+            "decision_timeouts": str(st.decision_timeouts),
+            "collapse_get_ups": str(st.collapse_get_ups),
         }
         for skill, why in st.policy_missing.items():
             values[f"policy_missing.{skill}"] = why
@@ -265,6 +306,25 @@ class SkillExecutorCore:
         skill.activate(state)
         self.active = skill
         self.stats.switches += 1
+        if skill is not self.stay:  # stay keeps whatever height the skill before left
+            self._lowered_by_skill = skill.name in ("lie_belly", "crouch")
+
+    def _walk_allowed(self, state: RobotState) -> bool:
+        """False once no request came for ``decision_timeout`` s of robot time."""
+        if self.decision_timeout <= 0.0:
+            return True
+        if self._requested_at is None or state.stamp < self._requested_at:
+            self._requested_at = state.stamp  # the first state, or a sim reset
+        idle = state.stamp - self._requested_at
+        if idle <= self.decision_timeout:
+            return True
+        if not self._walk_timed_out:
+            self._walk_timed_out = True
+            self.stats.decision_timeouts += 1
+            self._warnings.append(
+                f"no skill request, goal or /cmd_vel for {idle:.1f} s of robot time (is the "
+                "brain running?): walk gives way to stay until the next request")
+        return False
 
     def _output(self, command: MotorCommand, switched: bool,
                 error: str | None = None) -> ExecutorOutput:
@@ -322,7 +382,11 @@ class SkillExecutorCore:
             if not self.get_up.done:
                 return
             self.stats.recoveries += 1
-        wanted = self._resolve(self.requested)
+            self._requested_at = state.stamp  # the brain does not decide during get_up
+        requested = self.requested
+        if requested == SkillId.WALK and not self._walk_allowed(state):
+            requested = SkillId.STAY
+        wanted = self._resolve(requested)
         if wanted is not self.active:
             self._switch(wanted, state)
 
