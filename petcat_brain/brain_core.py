@@ -23,6 +23,7 @@ import numpy as np
 
 from petcat_brain.attractor import GateResult, ModeAttractor, ModeChange, Outcome, SkillGate
 from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
+from petcat_brain.installed import mask_uninstalled
 from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
 from petcat_msgs_py import manifest
@@ -147,12 +148,17 @@ class Decision:
     goal: np.ndarray
     """odom xyz for walk, fitting the mode"""
     observation: np.ndarray
+    not_installed: bool = False
+    """the policy chose a skill the executor cannot run (no verified policy): HOLD instead"""
 
 
 class BrainCore:
     def __init__(self, config: BrainConfig | None = None, policy: BrainPolicy | None = None,
-                 entities: tuple[Entity, ...] | None = None) -> None:
+                 entities: tuple[Entity, ...] | None = None,
+                 installed: frozenset[SkillId] | None = None) -> None:
         self.config = config or BrainConfig()
+        self.installed = frozenset(SkillId) if installed is None else frozenset(installed)
+        """skills a decision may dispatch (``installed_skills``); others become HOLD"""
         self._policy_given = policy
         self._entities = entities
         self.reset(self.config.seed)
@@ -267,18 +273,20 @@ class BrainCore:
 
     def apply(self, action: int, inputs: ObservationInputs, now: float,
               observation: np.ndarray | None = None) -> Decision:
-        """Mask ``action`` for the current mode and pick the goal."""
+        """Mask ``action`` (uninstalled skills, then the mode's gate) and pick the goal."""
         if observation is None:
             observation = self.observe(inputs, now)
         else:
             self.advance(now)
-        gated: GateResult = self.gate.apply(self.mode, SkillId.parse(action))
+        chosen = SkillId.parse(action)
+        usable = mask_uninstalled(chosen, self.installed)
+        gated: GateResult = self.gate.apply(self.mode, usable)
         goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target)
         mode_name = self.mode.value if self.mode is not None else "none"
         self.dispatches[(mode_name, gated.skill.skill_name)] += 1
         return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
                         skill=gated.skill, outcome=gated.outcome, goal=goal,
-                        observation=observation)
+                        observation=observation, not_installed=usable != chosen)
 
     def decide(self, inputs: ObservationInputs, now: float) -> Decision:
         obs = self.observe(inputs, now)

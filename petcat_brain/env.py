@@ -53,6 +53,7 @@ from petcat_brain.decision import (
     soft_footprints,
 )
 from petcat_brain.geometry import distance_to_footprint
+from petcat_brain.installed import installed_skills
 from petcat_brain.mood import RewardWeights
 from petcat_brain.observation import OBS_DIM, ObservationInputs
 from petcat_msgs_py import manifest, robot
@@ -60,8 +61,8 @@ from petcat_msgs_py.types import RobotState, SkillId
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
 from petcat_skills import fall
-from petcat_skills.executor import POLICY_FILES, SkillExecutorCore
-from petcat_skills.policy import LoadedPolicy, PolicyFormatError, load_policy
+from petcat_skills.executor import SkillExecutorCore
+from petcat_skills.policy import LoadedPolicy, load_policy
 
 GET_UP = "get_up"
 #: The node advances its core (and publishes mode changes) on its 5 Hz mood timer.
@@ -76,29 +77,6 @@ SPAWN_CLEARANCE = 0.5
 #: Ball at rest below this speed (m/s): only a resting ball is rolled.
 BALL_REST_SPEED = 0.05
 _TIME_EPS = 1e-9
-
-
-# --------------------------------------------------------------------------- installed skills
-
-
-def installed_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozenset[SkillId]:
-    """The skills a decision can use: HOLD, stay and lie_belly always; walk and crouch only
-    when their TorchScript policy verifies against the manifest and loads."""
-    found = {s for s in SkillId if s not in POLICY_FILES}
-    for skill, name in POLICY_FILES.items():
-        try:
-            load_policy(name, pathlib.Path(models_dir))
-        except (manifest.ModelIntegrityError, PolicyFormatError, ValueError, TypeError,
-                OSError, RuntimeError):  # what the executor also treats as "not installed"
-            continue
-        found.add(skill)
-    return frozenset(found)
-
-
-def mask_uninstalled(action: int | SkillId, available: frozenset[SkillId]) -> SkillId:
-    """An action whose skill is not installed becomes HOLD (keep what runs)."""
-    skill = SkillId.parse(action)
-    return skill if skill in available else SkillId.HOLD
 
 
 # --------------------------------------------------------------------------- config
@@ -196,7 +174,7 @@ class BrainEnv(gym.Env):
         m = self.physics.model
         self._paw_sites = np.array([m.site(leg).id for leg in robot.LEG_NAMES])
         self._policy_cache: dict[str, LoadedPolicy] = {}
-        self.core = BrainCore(cfg.brain, entities=self._entities)
+        self.core = BrainCore(cfg.brain, entities=self._entities, installed=self.skills)
         self.icm = rewards.ICM(seed=cfg.icm_seed)
         self._icm_buffer: deque[tuple[np.ndarray, int, np.ndarray]] = deque(maxlen=4096)
         self._icm_rng = np.random.default_rng(cfg.icm_seed)
@@ -251,9 +229,8 @@ class BrainEnv(gym.Env):
         obs_before, now = self._obs, self._now
         weights = self.core.reward_weights()
         proposed = SkillId.parse(int(action))
-        usable = mask_uninstalled(proposed, self.skills)
-        decision = self.core.apply(int(usable), self._inputs, now, observation=obs_before)
-        outcome = "not_installed" if usable != proposed else decision.outcome.value
+        decision = self.core.apply(int(proposed), self._inputs, now, observation=obs_before)
+        outcome = "not_installed" if decision.not_installed else decision.outcome.value
         self.outcomes[outcome] += 1
         self._dispatch(decision)
         self._decisions += 1

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import math
+import threading
 import time
 from collections.abc import Callable
 
@@ -91,14 +92,13 @@ class BrainNode(Node):
                 forced_mode=p.forced,
             ),
             policy=policy,
-            installed=installed_skills(),
         )
         self.get_logger().info(f"policy: {policy.name}")
-        missing = sorted(s.skill_name for s in SkillId if s not in self.core.installed)
-        if missing:
-            self.get_logger().warning(
-                f"no verified policy for {', '.join(missing)} in {manifest.MODELS_DIR}: those "
-                "decisions become HOLD, as in training (see README 'Retraining')")
+        # Which skills the executor can run (their policies verify and load): found in the
+        # background like the policy, since it imports torch; the first decision waits.
+        self._installed: frozenset[SkillId] | None = None
+        self._installed_finder = threading.Thread(target=self._find_installed, daemon=True)
+        self._installed_finder.start()
 
         self._base: BaseSample | None = None
         self._base_at = -math.inf
@@ -218,6 +218,7 @@ class BrainNode(Node):
         seen = now - self._play_target_at <= PLAY_TARGET_TIMEOUT_S
         inputs = ObservationInputs(base=self._base, time_in_skill=max(0.0, now - since),
                                    play_target=self._play_target if seen else None)
+        self._use_installed_skills()
         try:
             decision = self.core.decide(inputs, now)
         except ValueError as exc:  # a non-finite observation from odd but valid input
@@ -237,6 +238,26 @@ class BrainNode(Node):
             f" -> {decision.skill.skill_name} ({decision.outcome.value}), goal "
             f"{np.round(decision.goal[:2], 2).tolist()}")
         return decision
+
+    def _find_installed(self) -> None:
+        try:
+            self._installed = installed_skills()
+        except Exception:  # noqa: BLE001 - never without a mask: the scripted skills only
+            self._installed = frozenset(s for s in SkillId if s not in (SkillId.WALK,
+                                                                        SkillId.CROUCH))
+
+    def _use_installed_skills(self) -> None:
+        """Mask decisions to the installed skills, as in training (once, at the first one)."""
+        if self._installed_finder is None:
+            return
+        self._installed_finder.join()
+        self._installed_finder = None
+        self.core.installed = self._installed
+        missing = sorted(s.skill_name for s in SkillId if s not in self._installed)
+        if missing:
+            self.get_logger().warning(
+                f"no verified policy for {', '.join(missing)} in {manifest.MODELS_DIR}: "
+                "decisions for them become HOLD, as in training (see README 'Retraining')")
 
     def _publish_mode_changes(self, changes: list) -> None:
         for change in changes:
@@ -335,6 +356,7 @@ class BrainNode(Node):
             "node_time": self._now(),
             "last_period_s": self.decision_periods[-1] if self.decision_periods else 0.0,
             "entities_from_topic": self._entities_heard,
+            "skills_installed": ",".join(sorted(s.skill_name for s in self.core.installed)),
             **{f"mood/{k}": float(v) for k, v in zip(MOOD_LABELS, self.core.mood.values,
                                                      strict=True)},
             **dict(sorted(self.counts.items())),

@@ -22,8 +22,9 @@ from dataclasses import asdict
 import torch
 
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
-from petcat_brain.env import BrainEnvConfig, installed_skills
+from petcat_brain.env import BrainEnvConfig
 from petcat_brain.evaluate import evaluate, format_table, load_icm, summarize, trained_skills
+from petcat_brain.installed import installed_skills
 from petcat_msgs_py import manifest
 
 

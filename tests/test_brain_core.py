@@ -431,6 +431,26 @@ def test_attractor_off_exposes_every_skill_and_publishes_no_mode():
     assert {d.skill for d in ds} == set(SkillId)
 
 
+def test_uninstalled_skills_become_hold_in_the_node_path_too():
+    """decide() (the node) masks a skill the executor cannot run, as the env does."""
+
+    class AlwaysWalk:
+        name = "always-walk"
+
+        def act(self, obs: np.ndarray) -> int:
+            return int(SkillId.WALK)
+
+    scripted = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY})
+    masked = BrainCore(BrainConfig(seed=3, attractor_enabled=False), policy=AlwaysWalk(),
+                       installed=scripted)
+    full = BrainCore(BrainConfig(seed=3, attractor_enabled=False), policy=AlwaysWalk())
+    inputs = ObservationInputs(base_at(), 1.0, None)
+    for k in range(20):
+        d, e = masked.decide(inputs, 3.0 * k), full.decide(inputs, 3.0 * k)
+        assert d.skill is SkillId.HOLD and d.not_installed
+        assert e.skill is SkillId.WALK and not e.not_installed
+
+
 def test_env_path_and_node_path_share_one_implementation():
     """observe + apply(action) is decide() with the action supplied by the caller."""
     cfg = BrainConfig(seed=11)

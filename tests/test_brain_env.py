@@ -14,12 +14,8 @@ from petcat_brain import rollout
 from petcat_brain.attractor import MODES, Outcome
 from petcat_brain.brain_core import BrainConfig, RandomPolicy, load_policy
 from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
-from petcat_brain.env import (
-    BrainEnv,
-    BrainEnvConfig,
-    installed_skills,
-    mask_uninstalled,
-)
+from petcat_brain.env import BrainEnv, BrainEnvConfig
+from petcat_brain.installed import installed_skills, mask_uninstalled
 from petcat_brain.mood import reward_weights_of
 from petcat_brain.observation import OBS_DIM, ObservationInputs, build_brain_observation
 from petcat_brain.rewards import HOLD_BONUS
