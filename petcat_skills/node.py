@@ -275,16 +275,19 @@ class SkillExecutorNode(Node):
             return
         if not fresh:
             return
-        if self._grid.regressed(stamp):
-            self.get_logger().info(
-                f"robot state time went back from {self._grid.last * 1e-9:.3f} to "
-                f"{stamp * 1e-9:.3f} s (sim reset?): restarting the tick schedule")
-            self._grid.reset()
+        regressed = self._grid.regressed(stamp)
         self._grid.observe(stamp)
-        if not self._grid.due(stamp):
+        if not regressed and not self._grid.due(stamp):
             self._mark_fresh(time.monotonic())  # decoded lazily: only ticked states
             return
+        # Time going back restarts the schedule only once such a state decodes: a malformed
+        # instant with an old stamp must neither reset it nor log a line per message.
         if self._tick_on_state(stamp, received):
+            if regressed:
+                self.get_logger().info(
+                    f"robot state time went back from {self._grid.last * 1e-9:.3f} to "
+                    f"{stamp * 1e-9:.3f} s (sim reset?): restarted the tick schedule")
+                self._grid.reset()
             self._grid.consume(stamp)
 
     def _detect_clock_mode(self, stamp: int) -> bool:
