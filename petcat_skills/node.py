@@ -102,12 +102,17 @@ class StateAssembler:
     stamp. The three arrive on separate readers, so a few partial instants are kept at once
     (arrival order across topics is not guaranteed); completing one drops the older partial
     ones. A stamp repeated after it completed is another state (the lockstep sim republishes
-    while it waits for a command)."""
+    while it waits for a command).
+
+    ``settle_on_complete=False``: the older partial instants are dropped only by ``settle``,
+    once the caller has found the completed state usable, so a malformed instant stamped in
+    the future cannot push out the real robot's instant in progress."""
 
     #: Partial instants kept at once; older ones are dropped (counted in ``abandoned``).
     MAX_PENDING = 4
 
-    def __init__(self) -> None:
+    def __init__(self, settle_on_complete: bool = True) -> None:
+        self.settle_on_complete = settle_on_complete
         self.raw: dict[str, bytes] = {}
         """the messages of the state completed last, by topic"""
         self.latest_stamp: dict[str, int] = {}
@@ -126,13 +131,18 @@ class StateAssembler:
                 self.abandoned += 1
             return False
         del self._pending[stamp_ns]
+        if self.settle_on_complete:
+            self.settle(stamp_ns)
+        self.raw = parts
+        self.rounds += 1
+        return True
+
+    def settle(self, stamp_ns: int) -> None:
+        """The state at ``stamp_ns`` is in use: drop the partial instants older than it."""
         older = [s for s in self._pending if s < stamp_ns]
         for s in older:
             del self._pending[s]
         self.abandoned += len(older)
-        self.raw = parts
-        self.rounds += 1
-        return True
 
 
 class TickGrid:
@@ -205,7 +215,7 @@ class SkillExecutorNode(Node):
         """seconds from the message completing a robot state to its command being published"""
         self.active_skill: str | None = None
         """the last value published on /petcat/active_skill"""
-        self._assembler = StateAssembler()
+        self._assembler = StateAssembler(settle_on_complete=False)
         self._grid = TickGrid(round(c.control_period * 1e9))
         self._detect_stamp: int | None = None
         self._round_stamp: int | None = None
@@ -278,6 +288,7 @@ class SkillExecutorNode(Node):
         regressed = self._grid.regressed(stamp)
         self._grid.observe(stamp)
         if not regressed and not self._grid.due(stamp):
+            self._assembler.settle(stamp)
             self._mark_fresh(time.monotonic())  # decoded lazily: only ticked states
             return
         # Time going back restarts the schedule only once such a state decodes: a malformed
@@ -327,6 +338,7 @@ class SkillExecutorNode(Node):
         except ContractError as exc:
             self._reject(topics.IMU if "imu" in str(exc) else topics.JOINT_STATES, exc)
             return False
+        self._assembler.settle(stamp)
         self._mark_fresh(now)
         self._tick_stamp = stamp
         self._tick(now)
