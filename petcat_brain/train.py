@@ -31,12 +31,12 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
 from petcat_msgs_py import manifest
+from petcat_skills.sb3_progress import PPO_LOSS_COLUMNS, TrainingProgress, resume_point
 
 
 @dataclass
@@ -144,59 +144,17 @@ def set_icm_states(venv, states: list[dict]) -> None:
 # --------------------------------------------------------------------------- logging
 
 
-class Progress:
-    """tqdm bar, episodes.csv, ppo.csv and checkpoints, driven by an SB3 callback."""
+class Progress(TrainingProgress):
+    """The brain's episodes.csv rows (reward terms) and checkpoints (model, ICMs, reward scale)."""
 
+    DESC = "brain PPO"
     EPISODE_FIELDS = ("step", "wall_s", "episode_reward", "decisions", "sim_time",
                       "curiosity", "comfort", "play", "hold")
+    PPO_FIELDS = ("step", *PPO_LOSS_COLUMNS)
 
     def __init__(self, args: Args, run_dir: pathlib.Path, start_step: int, wall_before: float):
-        self.args, self.run_dir = args, run_dir
-        self.ckpt_dir = run_dir / "checkpoints"
-        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
-        self.wall_before = wall_before
-        self.t0 = time.perf_counter()
-        self.last_ckpt = start_step
+        super().__init__(args, run_dir, start_step, wall_before)
         self.recent: list[float] = []
-        self.stopped_by_wall_limit = False
-        mode = "a" if start_step > 0 else "w"
-        self._episodes = open(run_dir / "episodes.csv", mode, newline="")
-        self._ep_writer = csv.writer(self._episodes)
-        self._ppo = open(run_dir / "ppo.csv", mode, newline="")
-        self._ppo_writer = csv.writer(self._ppo)
-        if start_step == 0:
-            self._ep_writer.writerow(self.EPISODE_FIELDS)
-            self._ppo_writer.writerow(("step", "entropy_loss", "policy_loss", "value_loss",
-                                       "approx_kl", "clip_fraction", "explained_variance"))
-        self.bar = tqdm(total=args.total_timesteps, initial=start_step, unit="step",
-                        desc="brain PPO", dynamic_ncols=True, mininterval=2.0)
-
-    def wall(self) -> float:
-        return self.wall_before + time.perf_counter() - self.t0
-
-    def callback(self):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        progress = self
-
-        class _Callback(BaseCallback):
-            def _on_step(self) -> bool:
-                progress.bar.update(self.training_env.num_envs)
-                for info in self.locals["infos"]:
-                    if "episode" in info:
-                        progress.episode(self.num_timesteps, info)
-                if self.num_timesteps - progress.last_ckpt >= progress.args.checkpoint_every:
-                    progress.checkpoint(self.model, self.num_timesteps)
-                limit = progress.args.max_train_minutes * 60.0
-                if limit > 0 and progress.wall() >= limit:
-                    progress.stopped_by_wall_limit = True
-                    return False
-                return True
-
-            def _on_rollout_start(self) -> None:
-                progress.ppo_row(self.model, self.num_timesteps)
-
-        return _Callback()
 
     def episode(self, step: int, info: dict) -> None:
         terms = info.get("episode_terms", {})
@@ -210,30 +168,21 @@ class Progress:
         self.bar.set_postfix(ep_reward=f"{np.mean(self.recent):.2f}", refresh=False)
 
     def ppo_row(self, model, step: int) -> None:
-        values = model.logger.name_to_value
-        if "train/entropy_loss" not in values:
+        losses = self.ppo_losses(model)
+        if losses is None:
             return
-        self._ppo_writer.writerow([step] + [values.get(f"train/{k}", "") for k in (
-            "entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl", "clip_fraction",
-            "explained_variance")])
+        self._ppo_writer.writerow([step] + losses)
         self._ppo.flush()
 
     def checkpoint(self, model, step: int) -> None:
         model.save(self.ckpt_dir / f"step_{step:08d}.zip")
         torch.save(icm_states(model.get_env()), self.ckpt_dir / f"icm_{step:08d}.pt")
-        (self.ckpt_dir / "progress.json").write_text(json.dumps(
-            {"step": step, "wall_s": self.wall(), "checkpoint": f"step_{step:08d}.zip",
-             "reward_scale": reward_scale_state(model.get_env())}))
-        self.last_ckpt = step
+        self.write_progress(step, f"step_{step:08d}.zip",
+                            reward_scale=reward_scale_state(model.get_env()))
         for old in sorted(self.ckpt_dir.glob("step_*.zip"))[:-3]:
             old.unlink()
             (self.ckpt_dir / old.name.replace("step_", "icm_").replace(".zip", ".pt")
              ).unlink(missing_ok=True)
-
-    def close(self) -> None:
-        self.bar.close()
-        self._episodes.close()
-        self._ppo.close()
 
 
 def plot_learning_curve(run_dir: pathlib.Path, random_reward: float | None) -> pathlib.Path:
@@ -272,14 +221,11 @@ def plot_learning_curve(run_dir: pathlib.Path, random_reward: float | None) -> p
 # --------------------------------------------------------------------------- main
 
 
-def latest_checkpoint(run_dir: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path, dict] | None:
-    progress = run_dir / "checkpoints" / "progress.json"
-    if not progress.exists():
-        return None
-    info = json.loads(progress.read_text())
+def checkpoint_files(run_dir: pathlib.Path, info: dict) -> tuple[pathlib.Path, pathlib.Path]:
+    """The model and ICM files of the checkpoint that progress.json ``info`` names."""
     model = run_dir / "checkpoints" / info["checkpoint"]
     icm = model.with_name(model.name.replace("step_", "icm_").replace(".zip", ".pt"))
-    return model, icm, info
+    return model, icm
 
 
 def train(args: Args) -> dict:
@@ -293,11 +239,9 @@ def train(args: Args) -> dict:
                       batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
                       gae_lambda=args.gae_lambda, clip_range=args.clip_range,
                       ent_coef=args.ent_coef)
-    found = latest_checkpoint(run_dir) if args.resume else None
-    if args.resume and found is None:
-        print(f"no checkpoint in {run_dir}/checkpoints: starting from scratch", flush=True)
-    if found is not None:
-        model_path, icm_path, info = found
+    info = resume_point(run_dir, args.resume)
+    if info is not None:
+        model_path, icm_path = checkpoint_files(run_dir, info)
         model = PPO.load(model_path, env=venv, device="cpu", **ppo_kwargs)
         set_icm_states(venv, torch.load(icm_path, weights_only=True))
         set_reward_scale_state(venv, info.get("reward_scale"))

@@ -34,7 +34,6 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -50,6 +49,11 @@ from petcat_skills.crouch.export import (  # noqa: E402
     record_crouch,
 )
 from petcat_skills.policy import load_policy_file  # noqa: E402
+from petcat_skills.sb3_progress import (  # noqa: E402
+    PPO_LOSS_COLUMNS,
+    TrainingProgress,
+    resume_point,
+)
 
 
 @dataclass
@@ -189,60 +193,19 @@ def machine(args: Args) -> str:
 
 
 # --------------------------------------------------------------------------- logging
-class Progress:
-    """tqdm bar, episodes.csv, ppo.csv and checkpoints, driven by an SB3 callback."""
+class Progress(TrainingProgress):
+    """The crouch episodes.csv rows (height error), ppo.csv rows with the load average, and
+    checkpoints (model + VecNormalize, all kept), taken between updates."""
 
+    DESC = "crouch PPO"
     EPISODE_FIELDS = ("step", "wall_s", "episode_reward", "length", "mean_height_error")
+    PPO_FIELDS = ("step", "wall_s", "load_avg_1m", *PPO_LOSS_COLUMNS, "std")
+    CHECKPOINT_AT_ROLLOUT_START = True
 
     def __init__(self, args: Args, run_dir: pathlib.Path, start_step: int, wall_before: float):
-        self.args, self.run_dir = args, run_dir
-        self.ckpt_dir = run_dir / "checkpoints"
-        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
-        self.wall_before = wall_before
-        self.t0 = time.perf_counter()
-        self.last_ckpt = start_step
+        super().__init__(args, run_dir, start_step, wall_before)
         self.recent: list[tuple[float, float]] = []
-        self.stopped_by_wall_limit = False
         self.loads: list[float] = []
-        mode = "a" if start_step > 0 else "w"
-        self._episodes = open(run_dir / "episodes.csv", mode, newline="")
-        self._ep_writer = csv.writer(self._episodes)
-        self._ppo = open(run_dir / "ppo.csv", mode, newline="")
-        self._ppo_writer = csv.writer(self._ppo)
-        if start_step == 0:
-            self._ep_writer.writerow(self.EPISODE_FIELDS)
-            self._ppo_writer.writerow(("step", "wall_s", "load_avg_1m", "entropy_loss",
-                                       "policy_loss", "value_loss", "approx_kl",
-                                       "clip_fraction", "explained_variance", "std"))
-        self.bar = tqdm(total=args.total_timesteps, initial=start_step, unit="step",
-                        desc="crouch PPO", dynamic_ncols=True, mininterval=2.0)
-
-    def wall(self) -> float:
-        return self.wall_before + time.perf_counter() - self.t0
-
-    def callback(self):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        progress = self
-
-        class _Callback(BaseCallback):
-            def _on_step(self) -> bool:
-                progress.bar.update(self.training_env.num_envs)
-                for info in self.locals["infos"]:
-                    if "episode" in info:
-                        progress.episode(self.num_timesteps, info)
-                limit = progress.args.max_train_minutes * 60.0
-                if limit > 0 and progress.wall() >= limit:
-                    progress.stopped_by_wall_limit = True
-                    return False
-                return True
-
-            def _on_rollout_start(self) -> None:
-                progress.ppo_row(self.model, self.num_timesteps)
-                if self.num_timesteps - progress.last_ckpt >= progress.args.checkpoint_every:
-                    progress.checkpoint(self.model, self.num_timesteps)
-
-        return _Callback()
 
     def episode(self, step: int, info: dict) -> None:
         ep = info["episode"]
@@ -254,15 +217,12 @@ class Progress:
         self.bar.set_postfix(ep_reward=f"{r:.1f}", height_err=f"{e * 1000:.1f}mm", refresh=False)
 
     def ppo_row(self, model, step: int) -> None:
-        values = model.logger.name_to_value
         load = os.getloadavg()[0]
         self.loads.append(load)
-        if "train/entropy_loss" not in values:
+        losses = self.ppo_losses(model, extra=("std",))
+        if losses is None:
             return
-        self._ppo_writer.writerow([step, round(self.wall(), 1), load] + [
-            values.get(f"train/{k}", "") for k in (
-                "entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl",
-                "clip_fraction", "explained_variance", "std")])
+        self._ppo_writer.writerow([step, round(self.wall(), 1), load] + losses)
         self._ppo.flush()
         self._episodes.flush()
 
@@ -270,18 +230,11 @@ class Progress:
         name = f"step_{step:08d}"
         model.save(self.ckpt_dir / f"{name}.zip")
         model.get_env().save(str(self.ckpt_dir / f"{name}_vecnormalize.pkl"))
-        (self.ckpt_dir / "progress.json").write_text(json.dumps(
-            {"step": step, "wall_s": self.wall(), "checkpoint": name}))
-        self.last_ckpt = step
+        self.write_progress(step, name)
         # every checkpoint is kept (about 0.4 MB each): --eval-checkpoints measures when
         # training first reached the bar
         with open(self.ckpt_dir / "index.csv", "a") as f:
             f.write(f"{step},{self.wall():.1f},{name}\n")
-
-    def close(self) -> None:
-        self.bar.close()
-        self._episodes.close()
-        self._ppo.close()
 
 
 def plot_learning_curve(run_dir: pathlib.Path) -> pathlib.Path:
@@ -317,20 +270,13 @@ def plot_learning_curve(run_dir: pathlib.Path) -> pathlib.Path:
 
 
 # --------------------------------------------------------------------------- main
-def latest_checkpoint(run_dir: pathlib.Path) -> dict | None:
-    progress = run_dir / "checkpoints" / "progress.json"
-    return json.loads(progress.read_text()) if progress.exists() else None
-
-
 def train(args: Args, command: str) -> dict:
     from stable_baselines3 import PPO
 
     torch.set_num_threads(args.torch_threads)
     run_dir = pathlib.Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    found = latest_checkpoint(run_dir) if args.resume else None
-    if args.resume and found is None:
-        print(f"no checkpoint in {run_dir}/checkpoints: starting from scratch", flush=True)
+    found = resume_point(run_dir, args.resume)
     if found is not None:
         ckpt = run_dir / "checkpoints" / found["checkpoint"]
         venv = normalized(make_vec_env(args), args,

@@ -1,0 +1,157 @@
+"""What an SB3 PPO training script of this project keeps while it learns: a tqdm bar,
+``episodes.csv`` and ``ppo.csv`` in the run directory (appended to on resume), resumable
+checkpoints described by ``checkpoints/progress.json``, and a stop at a wall-clock limit
+counted across resumes.
+
+A training script subclasses :class:`TrainingProgress`, names its CSV columns and writes its
+own rows and checkpoint files (``episode``, ``ppo_row``, ``checkpoint``); the bar, the files,
+the SB3 callback, the wall-clock accounting and progress.json live here. Used by
+``scripts/train_crouch.py`` and ``petcat_brain/train.py``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+import time
+from typing import Any, Protocol
+
+from tqdm import tqdm
+
+# SB3's logger keys of the PPO update, and the ppo.csv column each is written under.
+PPO_LOSS_KEYS = ("entropy_loss", "policy_gradient_loss", "value_loss", "approx_kl",
+                 "clip_fraction", "explained_variance")
+PPO_LOSS_COLUMNS = ("entropy_loss", "policy_loss", "value_loss", "approx_kl",
+                    "clip_fraction", "explained_variance")
+
+PROGRESS_FILE = "progress.json"
+
+
+class TrainingBudget(Protocol):
+    """The fields of a training script's arguments that the progress keeper reads."""
+
+    total_timesteps: int  # env steps in all (the bar's total)
+    checkpoint_every: int  # env steps between resumable checkpoints
+    max_train_minutes: float  # >0: stop at the first check after this much wall time
+
+
+def read_progress(run_dir: pathlib.Path) -> dict | None:
+    """The newest checkpoint's progress.json of ``run_dir`` (step, wall_s, checkpoint, ...),
+    or None when the run has none."""
+    path = pathlib.Path(run_dir) / "checkpoints" / PROGRESS_FILE
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def resume_point(run_dir: pathlib.Path, resume: bool) -> dict | None:
+    """The progress to resume from when ``resume`` is asked for (says so when there is none)."""
+    if not resume:
+        return None
+    found = read_progress(run_dir)
+    if found is None:
+        print(f"no checkpoint in {run_dir}/checkpoints: starting from scratch", flush=True)
+    return found
+
+
+class TrainingProgress:
+    """tqdm bar, episodes.csv, ppo.csv and checkpoints, driven by an SB3 callback.
+
+    Subclasses set the class attributes and implement ``episode``, ``ppo_row`` and
+    ``checkpoint``; ``checkpoint`` should end with ``write_progress``.
+    """
+
+    DESC = "PPO"  # the bar's label
+    EPISODE_FIELDS: tuple[str, ...] = ()  # header of episodes.csv
+    PPO_FIELDS: tuple[str, ...] = ()  # header of ppo.csv
+    # False: the checkpoint cadence is checked after every env step; True: only when a
+    # rollout starts (between PPO updates, so a checkpoint never falls inside a rollout).
+    CHECKPOINT_AT_ROLLOUT_START = False
+
+    def __init__(self, args: TrainingBudget, run_dir: pathlib.Path, start_step: int,
+                 wall_before: float):
+        self.args, self.run_dir = args, run_dir
+        self.ckpt_dir = run_dir / "checkpoints"
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        self.wall_before = wall_before
+        self.t0 = time.perf_counter()
+        self.last_ckpt = start_step
+        self.stopped_by_wall_limit = False
+        mode = "a" if start_step > 0 else "w"
+        self._episodes = open(run_dir / "episodes.csv", mode, newline="")
+        self._ep_writer = csv.writer(self._episodes)
+        self._ppo = open(run_dir / "ppo.csv", mode, newline="")
+        self._ppo_writer = csv.writer(self._ppo)
+        if start_step == 0:
+            self._ep_writer.writerow(self.EPISODE_FIELDS)
+            self._ppo_writer.writerow(self.PPO_FIELDS)
+        self.bar = tqdm(total=args.total_timesteps, initial=start_step, unit="step",
+                        desc=self.DESC, dynamic_ncols=True, mininterval=2.0)
+
+    def wall(self) -> float:
+        """Training wall time in seconds, earlier runs of a resumed training included."""
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def callback(self):
+        """The SB3 callback that drives this object (pass it to ``model.learn``)."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        progress = self
+
+        class _Callback(BaseCallback):
+            def _on_step(self) -> bool:
+                progress.bar.update(self.training_env.num_envs)
+                for info in self.locals["infos"]:
+                    if "episode" in info:
+                        progress.episode(self.num_timesteps, info)
+                if not progress.CHECKPOINT_AT_ROLLOUT_START:
+                    progress.checkpoint_if_due(self.model, self.num_timesteps)
+                return not progress.past_wall_limit()
+
+            def _on_rollout_start(self) -> None:
+                progress.ppo_row(self.model, self.num_timesteps)
+                if progress.CHECKPOINT_AT_ROLLOUT_START:
+                    progress.checkpoint_if_due(self.model, self.num_timesteps)
+
+        return _Callback()
+
+    def checkpoint_if_due(self, model, step: int) -> None:
+        if step - self.last_ckpt >= self.args.checkpoint_every:
+            self.checkpoint(model, step)
+
+    def past_wall_limit(self) -> bool:
+        limit = self.args.max_train_minutes * 60.0
+        if limit > 0 and self.wall() >= limit:
+            self.stopped_by_wall_limit = True
+        return self.stopped_by_wall_limit
+
+    @staticmethod
+    def ppo_losses(model, extra: tuple[str, ...] = ()) -> list[Any] | None:
+        """The last PPO update's losses (PPO_LOSS_KEYS, then ``extra`` logger keys), or None
+        before the first update."""
+        values = model.logger.name_to_value
+        if "train/entropy_loss" not in values:
+            return None
+        return [values.get(f"train/{k}", "") for k in PPO_LOSS_KEYS + extra]
+
+    def write_progress(self, step: int, checkpoint: str, **extra: Any) -> None:
+        """Record ``checkpoint`` (a name in checkpoints/) as the one to resume from."""
+        (self.ckpt_dir / PROGRESS_FILE).write_text(json.dumps(
+            {"step": step, "wall_s": self.wall(), "checkpoint": checkpoint, **extra}))
+        self.last_ckpt = step
+
+    def episode(self, step: int, info: dict) -> None:
+        """Write the row of an episode that finished at ``step`` (``info["episode"]``)."""
+        raise NotImplementedError
+
+    def ppo_row(self, model, step: int) -> None:
+        """Called as each rollout starts, i.e. after each PPO update but the first call."""
+        raise NotImplementedError
+
+    def checkpoint(self, model, step: int) -> None:
+        """Save what resuming at ``step`` needs, then ``write_progress``."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self.bar.close()
+        self._episodes.close()
+        self._ppo.close()
