@@ -52,6 +52,8 @@ CRUISE = (1.7, 1.0)
 #: log lines of the sim's watchdog and of the executor's stale-state safe mode
 WATCHDOG_LINE = "watchdog: no valid"
 STALE_LINE = "no fresh robot state"
+#: the goal and walk are published again this often (sim s), like the brain's decisions
+REPUBLISH_S = 3.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -155,8 +157,18 @@ def trial(probe: Probe, mode: str, direction_deg: float, args: argparse.Namespac
     start, t0 = probe.xy.copy(), probe.stamp
     heading = probe.yaw + math.radians(direction_deg)
     goal = start + args.distance * np.array([math.cos(heading), math.sin(heading)])
-    probe.pub_goal.publish(codec.encode_point(np.array([*goal, 0.0]), t0))
-    probe.pub_skill.publish(UInt8(data=int(SkillId.WALK)))
+    sent = -math.inf
+
+    def decide() -> None:
+        # As the brain does (every 1.5-4 s): the executor stops a walk that no request has
+        # renewed for 8 s (a dead brain must not leave the robot walking).
+        nonlocal sent
+        if probe.stamp - sent >= REPUBLISH_S:
+            probe.pub_goal.publish(codec.encode_point(np.array([*goal, 0.0]), probe.stamp))
+            probe.pub_skill.publish(UInt8(data=int(SkillId.WALK)))
+            sent = probe.stamp
+
+    decide()
     speed = WALK_SPEED[Mode.parse(mode)]
     limit = 3.0 * args.distance / speed + 10.0  # sim seconds before it counts as not reached
     worst_tilt, fell = -1.0, False
@@ -173,6 +185,7 @@ def trial(probe: Probe, mode: str, direction_deg: float, args: argparse.Namespac
 
     def watch() -> bool:
         nonlocal worst_tilt, fell
+        decide()
         worst_tilt = max(worst_tilt, probe.gravity_z)
         for mark in CRUISE:
             if mark not in crossed and distance() < mark:
