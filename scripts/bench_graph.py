@@ -25,11 +25,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import os
 import pathlib
-import platform
-import signal
 import subprocess
 import sys
 import time
@@ -38,6 +35,8 @@ import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from bringup import measure  # noqa: E402
 
 CONTROL_PERIOD_NS = 20_000_000
 #: how each supervised process is recognised from its command line
@@ -96,22 +95,12 @@ def node_pids(run_all_pid: int) -> dict[str, int]:
     return found
 
 
-def peak_rss_mib(pid: int) -> float | None:
-    try:
-        for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
-
-
 def deviation_stats(times_ns: list[int]) -> dict[str, float]:
     """|interval - 20 ms| of consecutive times, in ms."""
     if len(times_ns) < 2:
         return {"n": 0}
     dt = np.diff(np.asarray(times_ns, dtype=np.int64))
-    stats = latency_bench._percentiles(np.abs(dt - CONTROL_PERIOD_NS) * 1e-6)
+    stats = measure.percentiles(np.abs(dt - CONTROL_PERIOD_NS) * 1e-6)
     stats["mean_interval_ms"] = float(dt.mean() * 1e-6)
     return stats
 
@@ -126,11 +115,10 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     from petcat_msgs_py import codec, qos, topics
     from petcat_skills.node import peek_stamp_ns
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 70))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = measure.use_private_ros_domain(20, 70)
     cmd = [sys.executable, str(REPO / "bringup" / "run_all.py"), "--clock", args.clock,
            "--seed", str(args.seed), "--quiet"]
-    print(f"[bench] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} $ {' '.join(cmd)}", flush=True)
+    print(f"[bench] ROS_DOMAIN_ID={domain} $ {' '.join(cmd)}", flush=True)
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     context = rclpy.Context()
@@ -175,24 +163,18 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             raise RuntimeError("no /petcat/mode within 90 s: the graph did not come up")
         spin_until(time.monotonic() + args.warmup)
         pids = node_pids(proc.pid)
-        cpu0 = {n: latency_bench._cpu_seconds(p) for n, p in pids.items()}
+        cpu0 = {n: measure.cpu_seconds(p) for n, p in pids.items()}
         rec["on"] = True
         wall0 = time.monotonic()
         spin_until(wall0 + args.duration)
         rec["on"] = False
         wall = time.monotonic() - wall0
-        cpu = {n: (latency_bench._cpu_seconds(p) - cpu0[n]) / wall for n, p in pids.items()}
-        rss = {n: peak_rss_mib(p) for n, p in pids.items()}
+        cpu = {n: (measure.cpu_seconds(p) - cpu0[n]) / wall for n, p in pids.items()}
+        rss = {n: measure.peak_rss_mib(p) for n, p in pids.items()}
         restarted = sorted(set(NODE_MARKERS) - set(node_pids(proc.pid)) | {
             n for n, p in node_pids(proc.pid).items() if pids.get(n) != p})
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        measure.stop_processes([proc], timeout=30, whole_group=True)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)
@@ -208,8 +190,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         "command_rate_hz": len(commands) / wall,
         "jitter_received_ms": deviation_stats(sorted(r for _, r in commands)),
         "jitter_published_ms": deviation_stats(sorted(s for s, _ in commands)),
-        "state_published_to_command_published_ms": latency_bench._percentiles(pub_pub),
-        "state_published_to_command_received_ms": latency_bench._percentiles(pub_rx),
+        "state_published_to_command_published_ms": measure.percentiles(pub_pub),
+        "state_published_to_command_received_ms": measure.percentiles(pub_rx),
         "unmatched_commands": unmatched,
         "cpu_share_of_one_core": cpu,
         "peak_rss_mib": rss,
@@ -221,22 +203,17 @@ def run(args: argparse.Namespace) -> dict[str, object]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    load_before = os.getloadavg()
+    machine = measure.machine_record()
     r = run(args)
+    machine["load_average_after"] = os.getloadavg()
     results = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(), "load_average_before": load_before,
-                    "load_average_after": os.getloadavg()},
+        "machine": machine,
         "command": " ".join(["python scripts/bench_graph.py", *sys.argv[1:]]),
         "args": {k: str(v) for k, v in vars(args).items()},
         "result": r,
     }
 
-    def pct(stats: dict[str, float]) -> str:
-        if not stats.get("n"):
-            return "no samples"
-        return f"{stats['p50']:.2f} / {stats['p99']:.2f} / {stats['max']:.2f}"
-
+    pct = measure.p50_p99_max
     rtf = r["real_time_factor"]
     rows = [
         ("real-time factor", "-" if rtf is None else f"{rtf:.3f}", ">= 0.98"),
@@ -252,16 +229,13 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((f"{n}: CPU (share of a core) / peak RSS MiB",
                      f"{r['cpu_share_of_one_core'][n]:.2f} / {r['peak_rss_mib'][n]:.0f}", ""))
     width = max(len(a) for a, _, _ in rows)
-    print(f"\nbench_graph: {r['wall_seconds']:.0f} s wall, clock {args.clock}, load average "
-          f"{load_before[0]:.2f} -> {results['machine']['load_average_after'][0]:.2f} "
-          f"on {os.cpu_count()} CPUs")
+    print(f"\nbench_graph: {r['wall_seconds']:.0f} s wall, clock {args.clock}, "
+          f"{measure.load_line(machine)}")
     for name, value, target in rows:
         print(f"  {name:<{width}}  {value:<24} {target}")
     if r["nodes_restarted_or_missing"]:
         print(f"  warning: restarted or missing during the run: {r['nodes_restarted_or_missing']}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=1))
-    print(f"wrote {args.out}")
+    measure.write_json(args.out, results)
     return 0
 
 

@@ -20,11 +20,8 @@ The machine is shared: the load average is recorded next to the numbers.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
-import platform
-import signal
 import statistics
 import subprocess
 import sys
@@ -34,6 +31,7 @@ from dataclasses import asdict, dataclass
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bringup import measure  # noqa: E402
 from petcat_msgs_py import robot  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
@@ -95,13 +93,6 @@ def bench_core(scene: str, sim_seconds: float, repeats: int) -> dict[str, object
 # --------------------------------------------------------------------------- part 2
 
 
-def _cpu_seconds(pid: int) -> float:
-    """utime + stime of a process (all its threads) from /proc/<pid>/stat."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
     import rclpy
     from nav_msgs.msg import Odometry
@@ -114,14 +105,11 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
     from petcat_msgs_py.codec import encode_motor_command
     from petcat_msgs_py.diagnostics import parse_diagnostic_array
 
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(60 + os.getpid() % 30))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    measure.use_private_ros_domain(60, 30)
     sim = subprocess.Popen(
         [sys.executable, "-m", "petcat_sim", "--ros-args", "-p", "clock_mode:=realtime",
          "-p", f"state_rate_hz:={float(state_rate_hz)!r}"],
-        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     from diagnostic_msgs.msg import DiagnosticArray
 
     rclpy.init()
@@ -168,22 +156,17 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
         spin_for(2.0)  # settle: discovery, first commands, caches warm
         for k in counts:
             counts[k] = 0
-        wall0, sim0, cpu0 = time.monotonic(), last_clock["t"], _cpu_seconds(sim.pid)
+        wall0, sim0, cpu0 = time.monotonic(), last_clock["t"], measure.cpu_seconds(sim.pid)
         n_diag0 = len(diag)
         spin_for(seconds)
         wall = time.monotonic() - wall0
-        sim_dt, cpu = last_clock["t"] - sim0, _cpu_seconds(sim.pid) - cpu0
+        sim_dt, cpu = last_clock["t"] - sim0, measure.cpu_seconds(sim.pid) - cpu0
         reports = diag[n_diag0:]
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        sim.send_signal(signal.SIGINT)
-        try:
-            sim.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            sim.wait()
+        measure.stop_processes([sim], timeout=5)
     last = reports[-1] if reports else {}
     return {
         "state_rate_hz": state_rate_hz,
@@ -205,9 +188,7 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
 def main() -> int:
     args = parse_args()
     results: dict[str, object] = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(),
-                    "load_average_before": os.getloadavg()},
+        "machine": measure.machine_record(),
         "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
         "args": asdict(args),
     }
@@ -236,18 +217,9 @@ def main() -> int:
         rx = n["received_hz"]
         rows.append(("  received by one subscriber (Hz)",
                      ", ".join(f"{k} {v:.1f}" for k, v in rx.items()), "", None))
-    width = max(len(r[0]) for r in rows)
-    print(f"\n{'measure':<{width}}  {'result':<34} {'target':<9} ok")
-    for name, value, target, ok in rows:
-        mark = "" if ok is None else ("yes" if ok else "NO")
-        print(f"{name:<{width}}  {value:<34} {target:<9} {mark}")
-    la = results["machine"]
-    print(f"load average before {la['load_average_before'][0]:.2f}, after "
-          f"{la['load_average_after'][0]:.2f} on {la['cpus']} CPUs")
-    out = REPO / args.out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"wrote {out.relative_to(REPO)}")
+    measure.print_table(rows, value_width=34)
+    print(measure.load_line(results["machine"]))
+    measure.write_json(REPO / args.out, results)
     return 0
 
 

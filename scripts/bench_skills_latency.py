@@ -28,11 +28,8 @@ machine is shared: the load average is recorded next to the numbers.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
-import platform
-import signal
 import subprocess
 import sys
 import time
@@ -42,6 +39,8 @@ import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from bringup import measure  # noqa: E402
 
 TICK_NS = 20_000_000
 
@@ -65,20 +64,6 @@ def parse_args() -> Args:
     p.add_argument("--no-sim-time", dest="use_sim_time", action="store_false")
     p.add_argument("--out", default=d.out)
     return Args(**vars(p.parse_args()))
-
-
-def _cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _percentiles(ms: np.ndarray) -> dict[str, float]:
-    if len(ms) == 0:
-        return {"n": 0}
-    return {"n": int(len(ms)), "p50": float(np.percentile(ms, 50)),
-            "p99": float(np.percentile(ms, 99)), "max": float(ms.max()),
-            "mean": float(ms.mean())}
 
 
 def match_commands(states: list[tuple[int, int]], commands: list[tuple[int, int]]
@@ -111,18 +96,15 @@ def run(args: Args) -> dict[str, object]:
     from petcat_msgs_py.diagnostics import parse_diagnostic_array
     from petcat_skills.node import NODE_NAME, peek_stamp_ns
 
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(30 + os.getpid() % 30))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    domain = measure.use_private_ros_domain(30, 30)
     sim = subprocess.Popen(
         [sys.executable, "-m", "petcat_sim", "--ros-args", "-p", "clock_mode:=realtime",
          "-p", f"scene:={args.scene}"],
-        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     executor_cmd = [sys.executable, "-m", "petcat_skills", "--ros-args"]  # clock_mode auto
     if args.use_sim_time:
         executor_cmd += ["-p", "use_sim_time:=true"]
-    skills = subprocess.Popen(executor_cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+    skills = subprocess.Popen(executor_cmd, cwd=REPO, stdout=subprocess.DEVNULL,
                               stderr=subprocess.STDOUT)
 
     rclpy.init()
@@ -180,16 +162,16 @@ def run(args: Args) -> dict[str, object]:
                                                          topics.MOTOR_COMMAND)}
         if any(n != 1 for n in writers.values()):
             raise RuntimeError(f"publishers per topic {writers}: another graph shares "
-                               f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']}; set another one")
+                               f"ROS_DOMAIN_ID {domain}; set another one")
         recording["on"] = True
         n_reports, n_sim = len(reports), len(sim_reports)
-        wall0, cpu0 = time.monotonic(), _cpu_seconds(skills.pid)
-        sim_cpu0 = _cpu_seconds(sim.pid)
+        wall0, cpu0 = time.monotonic(), measure.cpu_seconds(skills.pid)
+        sim_cpu0 = measure.cpu_seconds(sim.pid)
         spin_for(args.seconds)
         recording["on"] = False
         wall = time.monotonic() - wall0
-        cpu = _cpu_seconds(skills.pid) - cpu0
-        sim_cpu = _cpu_seconds(sim.pid) - sim_cpu0
+        cpu = measure.cpu_seconds(skills.pid) - cpu0
+        sim_cpu = measure.cpu_seconds(sim.pid) - sim_cpu0
         spin_for(1.2)  # one more diagnostics report covering the window's end
         window_reports = reports[n_reports:]
         window_sim = sim_reports[n_sim:]
@@ -197,14 +179,7 @@ def run(args: Args) -> dict[str, object]:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        for proc in (skills, sim):
-            proc.send_signal(signal.SIGINT)
-        for proc in (skills, sim):
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        measure.stop_processes([skills, sim], timeout=5)
 
     pub_pub, pub_rx, unmatched = match_commands(tick_states, commands)
     inside = {k: [float(r[k]) for r in window_reports if k in r]
@@ -217,8 +192,8 @@ def run(args: Args) -> dict[str, object]:
         "tick_states_seen": len(tick_states),
         "other_states_seen": other_states["n"],
         "unmatched_commands": unmatched,
-        "state_published_to_command_published_ms": _percentiles(pub_pub),
-        "state_published_to_command_received_ms": _percentiles(pub_rx),
+        "state_published_to_command_published_ms": measure.percentiles(pub_pub),
+        "state_published_to_command_received_ms": measure.percentiles(pub_rx),
         "inside_executor_ms_per_report": inside,
         "executor_cpu_share_of_one_core": cpu / wall,
         "sim_cpu_share_of_one_core": sim_cpu / wall,
@@ -231,9 +206,7 @@ def run(args: Args) -> dict[str, object]:
 def main() -> int:
     args = parse_args()
     results: dict[str, object] = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(),
-                    "load_average_before": os.getloadavg()},
+        "machine": measure.machine_record(),
         "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
         "args": asdict(args),
     }
@@ -242,10 +215,7 @@ def main() -> int:
     results["machine"]["load_average_after"] = os.getloadavg()
 
     def row(name: str, stats: dict[str, float], target: str = "", ok: bool | None = None):
-        if not stats.get("n"):
-            return (name, "no samples", target, False)
-        return (name, f"{stats['p50']:.2f} / {stats['p99']:.2f} / {stats['max']:.2f}", target,
-                ok)
+        return (name, measure.p50_p99_max(stats), target, ok if stats.get("n") else False)
 
     pp = r["state_published_to_command_published_ms"]
     pr = r["state_published_to_command_received_ms"]
@@ -270,19 +240,10 @@ def main() -> int:
         ("executor stale episodes during the run", str(r["executor_stale_episodes"]), "0",
          r["executor_stale_episodes"] == 0),
     ]
-    width = max(len(x[0]) for x in rows)
-    print(f"\n{'measure':<{width}}  {'result':<26} {'target':<9} ok")
-    for name, value, target, ok in rows:
-        mark = "" if ok is None else ("yes" if ok else "NO")
-        print(f"{name:<{width}}  {value:<26} {target:<9} {mark}")
-    la = results["machine"]
-    print(f"{r['commands']} commands over {r['wall_seconds']:.1f} s; load average before "
-          f"{la['load_average_before'][0]:.2f}, after {la['load_average_after'][0]:.2f} on "
-          f"{la['cpus']} CPUs")
-    out = REPO / args.out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"wrote {out.relative_to(REPO)}")
+    measure.print_table(rows, value_width=26)
+    print(f"{r['commands']} commands over {r['wall_seconds']:.1f} s; "
+          f"{measure.load_line(results['machine'])}")
+    measure.write_json(REPO / args.out, results)
     return 0
 
 

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
-import signal
 import subprocess
 import sys
 import time
@@ -28,7 +26,7 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bringup import rollout_report  # noqa: E402
+from bringup import measure, rollout_report  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -57,12 +55,11 @@ def run_graph(args: argparse.Namespace, mcap: pathlib.Path) -> dict[str, object]
 
     from petcat_msgs_py import codec, qos, topics
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 70))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = measure.use_private_ros_domain(20, 70)
     log_dir = args.out_dir / "logs"
     cmd = [sys.executable, str(REPO / "bringup" / "run_all.py"), "--seed", str(args.seed),
            "--clock", args.clock, "--record", str(mcap), "--quiet", "--log-dir", str(log_dir)]
-    print(f"[rollout] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} $ {' '.join(cmd)}", flush=True)
+    print(f"[rollout] ROS_DOMAIN_ID={domain} $ {' '.join(cmd)}", flush=True)
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
     state: dict[str, float | None] = {"sim": None, "first_mode": None}
     context = rclpy.Context()
@@ -99,13 +96,8 @@ def run_graph(args: argparse.Namespace, mcap: pathlib.Path) -> dict[str, object]
                       flush=True)
     finally:
         wall = time.monotonic() - started
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)  # run_all stops its nodes and the recorder
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        # SIGINT: run_all stops its nodes and the recorder
+        measure.stop_processes([proc], timeout=30, whole_group=True)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)

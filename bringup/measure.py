@@ -1,0 +1,124 @@
+"""What the measurement scripts (scripts/bench_*.py, scripts/measure_rollout.py) share: a
+private ROS domain for the graph they start, stopping it, a process's CPU time and peak
+memory from /proc, percentile summaries, the machine record written next to the numbers,
+the result table and the JSON file. No rclpy import.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import platform
+import signal
+import subprocess
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+# --------------------------------------------------------------------------- the graph
+
+
+def use_private_ros_domain(base: int, span: int) -> str:
+    """Set ROS_DOMAIN_ID to ``base + pid % span`` unless one is set, and localhost-only
+    discovery, in this process's environment (the processes it starts inherit both), so a
+    measurement never meets another graph on this machine. Returns the domain id."""
+    os.environ.setdefault("ROS_DOMAIN_ID", str(base + os.getpid() % span))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return os.environ["ROS_DOMAIN_ID"]
+
+
+def stop_processes(procs: Iterable[subprocess.Popen], timeout: float,
+                   whole_group: bool = False) -> None:
+    """SIGINT every process still running (all first, so they shut down together), wait up
+    to ``timeout`` s for each, then SIGKILL it (its whole process group if ``whole_group``:
+    for a process started with ``start_new_session`` that supervises others)."""
+    procs = list(procs)
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    for proc in procs:
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            if whole_group:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:
+                proc.kill()
+            proc.wait()
+
+
+# --------------------------------------------------------------------------- /proc
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process (all its threads) from /proc/<pid>/stat."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def peak_rss_mib(pid: int) -> float | None:
+    """Peak resident set size (VmHWM) of a process in MiB; None when it is gone."""
+    try:
+        for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def percentiles(samples: Sequence[float] | np.ndarray) -> dict[str, float]:
+    """n, p50, p99, max and mean of ``samples`` (only n, 0, when there are none)."""
+    a = np.asarray(samples, dtype=float)
+    if len(a) == 0:
+        return {"n": 0}
+    return {"n": int(len(a)), "p50": float(np.percentile(a, 50)),
+            "p99": float(np.percentile(a, 99)), "max": float(a.max()), "mean": float(a.mean())}
+
+
+def p50_p99_max(stats: dict[str, float]) -> str:
+    """``percentiles`` output as "p50 / p99 / max" (2 decimals), or "no samples"."""
+    if not stats.get("n"):
+        return "no samples"
+    return f"{stats['p50']:.2f} / {stats['p99']:.2f} / {stats['max']:.2f}"
+
+
+# --------------------------------------------------------------------------- report
+
+
+def machine_record() -> dict[str, object]:
+    """The machine and its load now; add ``load_average_after`` when the measurement ends
+    (the machine is shared: the numbers are read next to the load)."""
+    return {"cpus": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "load_average_before": os.getloadavg()}
+
+
+def load_line(machine: dict[str, object]) -> str:
+    return (f"load average before {machine['load_average_before'][0]:.2f}, after "
+            f"{machine['load_average_after'][0]:.2f} on {machine['cpus']} CPUs")
+
+
+def print_table(rows: Sequence[tuple[str, str, str, bool | None]], value_width: int) -> None:
+    """Rows of (measure, result, target, ok) under a header; ok None leaves the mark blank."""
+    width = max(len(r[0]) for r in rows)
+    print(f"\n{'measure':<{width}}  {'result':<{value_width}} {'target':<9} ok")
+    for name, value, target, ok in rows:
+        mark = "" if ok is None else ("yes" if ok else "NO")
+        print(f"{name:<{width}}  {value:<{value_width}} {target:<9} {mark}")
+
+
+def write_json(path: pathlib.Path, results: dict) -> None:
+    """Write ``results`` to ``path`` (parents made) and say where."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(results, indent=2) + "\n")
+    shown = path.resolve()
+    print(f"wrote {shown.relative_to(REPO) if shown.is_relative_to(REPO) else path}")
