@@ -135,11 +135,20 @@ def _numeric(values: object) -> np.ndarray | None:
 
 
 def export_policy(module: object, metadata: PolicyMetadata, path: pathlib.Path) -> None:
-    """Script (or keep) ``module`` and save it with ``metadata`` embedded."""
+    """Script ``module`` (an ``nn.Module`` is first put in eval mode on the CPU; a
+    ScriptModule is kept as it is) and save it with ``metadata`` embedded at ``path``
+    (its folder is made if need be)."""
     import torch
 
     metadata.validate(str(path))
-    scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
+    if isinstance(module, torch.jit.ScriptModule):
+        scripted = module
+    else:
+        if isinstance(module, torch.nn.Module):
+            module = module.cpu().eval()
+        scripted = torch.jit.script(module)
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     torch.jit.save(scripted, str(path), _extra_files={METADATA_FILE: metadata.to_json()})
 
 

@@ -3,7 +3,7 @@ feet, on the project's PhysicsCore, through the shared observation function.
 
 Observation: ``build_observation(state, last_action, [h], DEFAULT_POSE)`` (45 proprio dims +
 the commanded trunk height h in [0.12, 0.26] m). Sensor noise perturbs the ``RobotState``
-before the observation is built (walk's ``noisy_state``), never the observation itself.
+before the observation is built (``petcat_skills.sensor_noise``), never the observation itself.
 
 Action: the policy's output is a *residual* r in [-1, 1]^12 around a height-dependent nominal
 stance, a straight-line interpolation between a calibrated low stance (h 0.12 m) and a high
@@ -40,9 +40,10 @@ from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim import go1_model
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
+from petcat_skills import fall
 from petcat_skills.observation import PROPRIO_SIZE, build_observation
+from petcat_skills.sensor_noise import NO_NOISE, SensorNoise, noisy_state
 from petcat_skills.skills.blend import Blender
-from petcat_skills.walk.env import NO_NOISE, SensorNoise, noisy_state
 
 COMMAND_NAMES = ("height",)
 #: Commanded trunk heights (m): the policy's command box.
@@ -80,7 +81,6 @@ HEIGHT_MID = 0.5 * (HEIGHT_LOW + HEIGHT_HIGH)
 #: A foot whose centre is higher than this (m) is off the ground (it rests at about 0.020).
 FOOT_OFF_HEIGHT = go1_model.FOOT_RADIUS + 0.01
 #: Fallen: tilted past 60 degrees (the executor's fall test) or the belly on the floor.
-FALLEN_GRAVITY_Z = -0.5
 MIN_TRUNK_HEIGHT = 0.08
 
 
@@ -237,8 +237,7 @@ def eval_config(**overrides: object) -> CrouchEnvConfig:
 
 
 def is_fallen(state: RobotState) -> bool:
-    return bool(state.projected_gravity[2] > FALLEN_GRAVITY_Z
-                or state.base.position[2] < MIN_TRUNK_HEIGHT)
+    return fall.is_fallen(state) or bool(state.base.position[2] < MIN_TRUNK_HEIGHT)
 
 
 def _tilt_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:

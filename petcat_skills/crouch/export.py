@@ -93,10 +93,7 @@ def export_crouch(policy: CrouchPolicy, path: pathlib.Path,
                   provenance: str = PROVENANCE) -> PolicyMetadata:
     """Script ``policy`` (eval mode, CPU) and save it with its metadata to ``path``."""
     meta = crouch_metadata(provenance)
-    with torch.no_grad():
-        scripted = torch.jit.script(policy.cpu().eval())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    export_policy(scripted, meta, path)
+    export_policy(policy, meta, path)
     return meta
 
 

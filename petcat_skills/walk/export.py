@@ -7,8 +7,6 @@ from __future__ import annotations
 import pathlib
 from typing import Any
 
-import torch
-
 from petcat_msgs_py import manifest, robot
 from petcat_skills.policy import PolicyMetadata, export_policy
 from petcat_skills.walk import env as walk_env
@@ -37,11 +35,7 @@ def export_walk(student: WalkPolicy, path: pathlib.Path,
                 provenance: str = PROVENANCE) -> PolicyMetadata:
     """Script ``student`` (eval mode, CPU) and save it with its metadata to ``path``."""
     meta = walk_metadata(provenance)
-    module = student.to("cpu").eval()
-    with torch.no_grad():
-        scripted = torch.jit.script(module)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    export_policy(scripted, meta, path)
+    export_policy(student, meta, path)
     return meta
 
 
