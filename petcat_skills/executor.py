@@ -22,7 +22,8 @@ What the core guarantees, tick by tick:
   from where the robot is, blended up from limp.
 - **No brain, no walking.** Without a skill request, goal or /cmd_vel for
   ``decision_timeout`` (robot-state) seconds a requested ``walk`` gives way to ``stay`` until
-  the next request: a dead brain must not leave the robot walking.
+  the next request, once it has arrived at its goal (or has none), and after three times as
+  long in any case (an unreachable goal): a dead brain must not leave the robot walking.
 - **Collapsed, then asked to stand.** A ``stay`` or ``walk`` request while the legs are
   folded under the trunk, where no skill of this executor put them (the robot's watchdog
   damped it while the executor was down or the state stale), runs ``get_up`` first.
@@ -55,15 +56,17 @@ from petcat_skills.skills import (
     SkillContext,
     StaySkill,
 )
+from petcat_skills.skills.policy_skill import GOAL_TOLERANCE
 
 #: No fresh robot state for this long (s) -> damping + error (same as the robot's watchdog).
 STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
 #: Model file of each learned skill under models/.
 POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
 DAMPING = "damping"
-#: No request for this long (robot-state s) -> walk gives way to stay (twice the brain's
-#: longest decision period, 4 s).
+#: No request for this long (robot-state s) -> an arrived walk gives way to stay (twice the
+#: brain's longest decision period, 4 s); one still on its way to the goal gets 3x as long.
 DECISION_TIMEOUT = 8.0
+WALK_TO_GOAL_FACTOR = 3.0
 #: Thigh and calf joints all within this (rad) of BELLY_POSE: the legs are folded under a
 #: trunk that lies on the floor (a damped collapse ends there; crouch stays above 0.3 rad).
 FOLDED_TOLERANCE = 0.3
@@ -318,12 +321,17 @@ class SkillExecutorCore:
         idle = state.stamp - self._requested_at
         if idle <= self.decision_timeout:
             return True
+        arrived = self.goal_xy is None or float(
+            np.hypot(*(self.goal_xy - state.base.position[:2]))) < GOAL_TOLERANCE
+        if not arrived and idle <= WALK_TO_GOAL_FACTOR * self.decision_timeout:
+            return True
         if not self._walk_timed_out:
             self._walk_timed_out = True
             self.stats.decision_timeouts += 1
+            where = "at its goal" if arrived else "still short of its goal"
             self._warnings.append(
                 f"no skill request, goal or /cmd_vel for {idle:.1f} s of robot time (is the "
-                "brain running?): walk gives way to stay until the next request")
+                f"brain running?): walk, {where}, gives way to stay until the next request")
         return False
 
     def _output(self, command: MotorCommand, switched: bool,
