@@ -30,6 +30,9 @@ LIMIT_EPSILON = 1e-6
 TARGET_DAMPING_SIM_S = 0.100
 TARGET_RESPAWN_WALL_S = 2.0
 TARGET_RECOVERY_WALL_S = 10.0
+#: A restarted sim's clock starts at zero again: the brain must go on deciding (its period
+#: is at most 4 s of sim time), not stall for many seconds.
+TARGET_DECISION_AFTER_RESTART_S = 8.0
 TARGET_RSS_GROWTH = 0.05
 TARGET_UPRIGHT_FRACTION = 0.95
 TARGET_LONGEST_FALLEN_S = 10.0
@@ -282,6 +285,9 @@ class FaultRecord:
     #: sim s from the kill, as the observer's /clock saw it, until damping (reads long by
     #: the observer's few ms of lag behind the sim)
     damping_after_kill_observed_sim: float | None = None
+    #: wall s from the node being back online until the first brain decision after it (for a
+    #: sim kill: the brain deciding again on the restarted clock)
+    decision_after_online_wall: float | None = None
     #: wall s from the respawn until standing under brain control
     recovery_wall: float | None = None
     got_up: bool = False
@@ -289,6 +295,8 @@ class FaultRecord:
     skills_while_brain_down: list[str] = field(default_factory=list)
     walked_after_brain_death_sim: float = 0.0
     notes: list[str] = field(default_factory=list)
+    #: "<wall s after the kill> active <skill>" / "... decided <skill>", in order
+    timeline: list[str] = field(default_factory=list)
 
 
 def _stats(values: Iterable[float | None]) -> dict[str, float]:
@@ -325,6 +333,10 @@ def summarise_faults(records: Sequence[FaultRecord], audit: CommandAudit,
             TARGET_RESPAWN_WALL_S, "s wall", len(rec))
         row("respawn -> standing under brain control", node,
             [r.recovery_wall for r in rec], TARGET_RECOVERY_WALL_S, "s wall", len(rec))
+        if node == "sim":
+            row("first brain decision on the restarted clock", node,
+                [r.decision_after_online_wall for r in rec], TARGET_DECISION_AFTER_RESTART_S,
+                "s wall", len(rec))
         if node == "brain":
             row("walking on after the brain died", node,
                 [r.walked_after_brain_death_sim for r in rec], brain_walk_limit, "s sim",

@@ -16,7 +16,8 @@ kill, after a seeded random wait (sim s) once the robot is back under brain cont
   (limit 10 s): upright, running the skill the brain decided after the respawn, at standing
   height when that skill is stay or walk;
 - brain killed: the skills the executor runs while no brain decides, and the sim seconds it
-  keeps walking (the executor drops walk for stay once decisions stop);
+  keeps walking (the executor drops walk for stay once decisions stop: 8 s after the last
+  one at the goal, 24 s on the way to it);
 - all along: every motor command on the wire is validated like the sim does (non-finite,
   out-of-range kp/kd/tau, bad layout) and the sim's own rejection counter is read from its
   /diagnostics; both must stay at zero.
@@ -41,7 +42,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import faults  # noqa: E402
-from petcat_skills.executor import DECISION_TIMEOUT  # noqa: E402
+from petcat_skills.executor import DECISION_TIMEOUT, WALK_TO_GOAL_FACTOR  # noqa: E402
 
 #: Wall seconds a kill may take to be recovered from before it is recorded as not recovered.
 RECOVERY_CAP_WALL = 45.0
@@ -92,6 +93,9 @@ class Observer:
         self.modes: list[tuple[float, float | None, str]] = []
         self.diagnostics: dict[str, tuple[float, object]] = {}
         self.heard: dict[str, float] = collections.defaultdict(lambda: -1.0)
+        #: (wall time, damping?) of the recent motor commands
+        self.command_log: collections.deque[tuple[float, bool]] = collections.deque(
+            maxlen=20000)
         self._odom_raw: bytes | None = None
         self._posture: tuple[float, float, float] | None = None
         self._posture_raw: bytes | None = None
@@ -124,9 +128,11 @@ class Observer:
         self._odom_raw = data
 
     def _on_command(self, msg: object) -> None:
-        self.audit.check(msg)
+        cmd = self.audit.check(msg)
         self.commands += 1
         self.last_command_wall = time.monotonic()
+        if cmd is not None:
+            self.command_log.append((self.last_command_wall, bool(not cmd.kp.any())))
         self.last_command_sim = self.clock
         self.heard["skills"] = self.last_command_wall
 
@@ -323,6 +329,13 @@ def inject(run: GraphRun, kill: faults.Kill, wait_cap_wall: float = 60.0) -> fau
     online_at: float | None = None
     last_sim = killed_sim
     cap = killed_wall + RECOVERY_CAP_WALL
+    seen_active, seen_decisions = len(obs.active_log), len(obs.decisions)
+
+    def timeline() -> list[str]:
+        """What the executor ran and the brain decided since the kill (wall s after it)."""
+        events = [(w, f"active {name}") for w, _, name in obs.active_log[seen_active:]]
+        events += [(w, f"decided {name}") for w, _, name in obs.decisions[seen_decisions:]]
+        return [f"{w - killed_wall:.2f} {what}" for w, what in sorted(events)]
 
     def online() -> bool:
         return respawned_at is not None and obs.heard[kill.node] > respawned_at
@@ -351,9 +364,12 @@ def inject(run: GraphRun, kill: faults.Kill, wait_cap_wall: float = 60.0) -> fau
             if obs.active == "walk" and t is not None and last_sim is not None:
                 rec.walked_after_brain_death_sim += max(0.0, t - last_sim)
             last_sim = t
-        # A new brain must have decided; after another kill the brain's last decision
-        # still stands (the executor gets the next one).
-        decided_after = online_at if kill.node == "brain" else -1.0
+        if (online_at is not None and rec.decision_after_online_wall is None
+                and obs.decision_after(online_at) is not None):
+            rec.decision_after_online_wall = now - online_at
+        # A new brain, or the brain after the sim's clock went back to zero, must have
+        # decided; after an executor kill the brain's last decision still stands.
+        decided_after = -1.0 if kill.node == "skills" else online_at
         if online_at is not None and run.under_brain_control(decided_after,
                                                              rec.height_at_kill):
             rec.recovery_wall = now - respawned_at
@@ -364,6 +380,7 @@ def inject(run: GraphRun, kill: faults.Kill, wait_cap_wall: float = 60.0) -> fau
         rec.notes.append(f"not back under brain control within {RECOVERY_CAP_WALL:g} s: "
                          f"active {obs.active}, posture {obs.posture()}, last decision "
                          f"{obs.decisions[-1] if obs.decisions else None}")
+    rec.timeline = timeline()
     if kill.node == "skills" and rec.damping_sim is None:
         # The sim's diagnostics are 1 Hz: give them a moment if recovery was quick.
         run.spin(lambda: (r := obs.sim_report(killed_wall)) is not None
@@ -478,9 +495,10 @@ def run_faults(args: argparse.Namespace, log: Callable[[str], None] = print
     return result
 
 
-#: Sim seconds the executor may keep walking after the brain died: its decision timeout
-#: (counted from the last decision, which came before the kill) plus a control period.
-BRAIN_WALK_LIMIT_SIM = DECISION_TIMEOUT + 0.02
+#: Sim seconds the executor may keep walking after the brain died: its decision timeout for
+#: a walk still on its way to the goal (counted from the last decision, which came before
+#: the kill) plus a control period.
+BRAIN_WALK_LIMIT_SIM = WALK_TO_GOAL_FACTOR * DECISION_TIMEOUT + 0.02
 
 TABLE_COLUMNS = ("figure", "node", "n", "missing", "median", "p95", "max", "limit", "unit",
                  "pass")
