@@ -10,7 +10,11 @@ will (node sections, ``/**`` for every node, ``ros__parameters``) and runs each 
 
 from __future__ import annotations
 
+import argparse
+import importlib
+import os
 import pathlib
+import sys
 import textwrap
 from collections.abc import Mapping
 
@@ -213,3 +217,38 @@ def ros_param_arguments(params: dict[str, object], extra: list[str]) -> list[str
     for key, value in params.items():
         out += ["-p", f"{key}:={value}"]
     return out + [a for a in extra if a != "--ros-args"]
+
+
+def node_script_parser(description: str) -> argparse.ArgumentParser:
+    """The argument parser of a per-node script (run_brain.py, run_skills.py): its docstring
+    as the description and the --use-sim-time flag they share; add the node's own flags."""
+    p = argparse.ArgumentParser(description=description,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--use-sim-time", choices=("auto", "true", "false"), default="auto",
+                   help="follow /clock; auto: yes when a /clock publisher is found within "
+                        f"{CLOCK_PROBE_S:.0f} s")
+    return p
+
+
+def parse_node_script_args(parser: argparse.ArgumentParser, argv: list[str] | None = None
+                           ) -> tuple[argparse.Namespace, list[str]]:
+    """The script's arguments (default ``sys.argv[1:]``) up to a ``--``, and what follows it,
+    which goes to the node's ``--ros-args`` unchanged."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra: list[str] = []
+    if "--" in argv:
+        i = argv.index("--")
+        argv, extra = argv[:i], argv[i + 1:]
+    return parser.parse_args(argv), extra
+
+
+def run_node_script(tag: str, node_module: str, use_sim_time: str,
+                    params: dict[str, object], extra: list[str]) -> int:
+    """Run ``node_module``'s ``main`` in this process as ``tag`` with ``params`` after a
+    resolved use_sim_time (``resolve_use_sim_time``) and the ``extra`` ROS arguments.
+    Discovery is local only unless ROS_AUTOMATIC_DISCOVERY_RANGE is set."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    sim_time = resolve_use_sim_time(use_sim_time, tag)
+    node_main = importlib.import_module(node_module).main
+    all_params = {"use_sim_time": "true" if sim_time else "false", **params}
+    return node_main([tag, *ros_param_arguments(all_params, extra)])

@@ -12,7 +12,6 @@ Arguments after ``--`` go to the node's ``--ros-args`` unchanged. Discovery is l
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 import sys
 
@@ -20,33 +19,25 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup.node_config import (  # noqa: E402
-    CLOCK_PROBE_S,
-    resolve_use_sim_time,
-    ros_param_arguments,
+    node_script_parser,
+    parse_node_script_args,
+    run_node_script,
 )
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    extra: list[str] = []
-    if "--" in argv:
-        i = argv.index("--")
-        argv, extra = argv[:i], argv[i + 1:]
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--use-sim-time", choices=("auto", "true", "false"), default="auto",
-                   help="follow /clock; auto: yes when a /clock publisher is found within "
-                        f"{CLOCK_PROBE_S:.0f} s")
+    p = node_script_parser(__doc__)
     p.add_argument("--seed", type=int, default=None, help="brain seed (parameter seed)")
     p.add_argument("--forced-mode", default=None, help="pin the mode, e.g. PLAYING")
     p.add_argument("--decision-period", default=None, help="'stochastic' or seconds")
     p.add_argument("--no-attractor", action="store_true", help="ablation: attractor off")
     p.add_argument("--no-mood", action="store_true", help="ablation: mood held at zero")
-    return p.parse_args(argv), extra
+    return parse_node_script_args(p, argv)
 
 
-def ros_arguments(args: argparse.Namespace, sim_time: bool, extra: list[str]) -> list[str]:
-    params = {"use_sim_time": "true" if sim_time else "false"}
+def node_params(args: argparse.Namespace) -> dict[str, str]:
+    """The brain parameters the flags set (use_sim_time is added by run_node_script)."""
+    params = {}
     if args.seed is not None:
         params["seed"] = str(args.seed)
     if args.forced_mode is not None:
@@ -57,16 +48,13 @@ def ros_arguments(args: argparse.Namespace, sim_time: bool, extra: list[str]) ->
         params["attractor_enabled"] = "false"
     if args.no_mood:
         params["mood_enabled"] = "false"
-    return ros_param_arguments(params, extra)
+    return params
 
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    sim_time = resolve_use_sim_time(args.use_sim_time, "run_brain")
-    from petcat_brain.node import main as brain_main
-
-    return brain_main(["run_brain", *ros_arguments(args, sim_time, extra)])
+    return run_node_script("run_brain", "petcat_brain.node", args.use_sim_time,
+                           node_params(args), extra)
 
 
 if __name__ == "__main__":

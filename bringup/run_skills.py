@@ -14,7 +14,6 @@ set it yourself. Every parameter, its description and range: ``petcat_skills.par
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 import sys
 
@@ -22,24 +21,15 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup.node_config import (  # noqa: E402
-    CLOCK_PROBE_S,
-    resolve_use_sim_time,
-    ros_param_arguments,
+    node_script_parser,
+    parse_node_script_args,
+    run_node_script,
 )
 from petcat_skills.params import CLOCK_MODES, INITIAL_SKILLS  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    extra: list[str] = []
-    if "--" in argv:
-        i = argv.index("--")
-        argv, extra = argv[:i], argv[i + 1:]
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--use-sim-time", choices=("auto", "true", "false"), default="auto",
-                   help="follow /clock; auto: yes when a /clock publisher is found within "
-                        f"{CLOCK_PROBE_S:.0f} s")
+    p = node_script_parser(__doc__)
     p.add_argument("--clock", choices=CLOCK_MODES, default="auto",
                    help="realtime: tick at 50 Hz on fresh state; lockstep: one tick per state "
                         "message; auto: tell them apart from the first states")
@@ -47,25 +37,23 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
                    help="skill requested until the first /petcat/skill (default stay)")
     p.add_argument("--models-dir", type=pathlib.Path, default=None,
                    help="folder with walk.pt / crouch.pt and MANIFEST.json (default models/)")
-    return p.parse_args(argv), extra
+    return parse_node_script_args(p, argv)
 
 
-def ros_arguments(args: argparse.Namespace, sim_time: bool, extra: list[str]) -> list[str]:
-    params = {"use_sim_time": "true" if sim_time else "false", "clock_mode": args.clock}
+def node_params(args: argparse.Namespace) -> dict[str, str]:
+    """The executor parameters the flags set (use_sim_time is added by run_node_script)."""
+    params = {"clock_mode": args.clock}
     if args.skill is not None:
         params["initial_skill"] = args.skill
     if args.models_dir is not None:
         params["models_dir"] = str(args.models_dir.resolve())
-    return ros_param_arguments(params, extra)
+    return params
 
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    sim_time = resolve_use_sim_time(args.use_sim_time, "run_skills")
-    from petcat_skills.node import main as skills_main
-
-    return skills_main(["run_skills", *ros_arguments(args, sim_time, extra)])
+    return run_node_script("run_skills", "petcat_skills.node", args.use_sim_time,
+                           node_params(args), extra)
 
 
 if __name__ == "__main__":
