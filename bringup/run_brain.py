@@ -18,21 +18,17 @@ import sys
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bringup.node_config import (  # noqa: E402
-    node_script_parser,
-    parse_node_script_args,
-    run_node_script,
-)
+from bringup import node_config  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
-    p = node_script_parser(__doc__)
+    p = node_config.node_script_parser(__doc__)
     p.add_argument("--seed", type=int, default=None, help="brain seed (parameter seed)")
     p.add_argument("--forced-mode", default=None, help="pin the mode, e.g. PLAYING")
     p.add_argument("--decision-period", default=None, help="'stochastic' or seconds")
     p.add_argument("--no-attractor", action="store_true", help="ablation: attractor off")
     p.add_argument("--no-mood", action="store_true", help="ablation: mood held at zero")
-    return parse_node_script_args(p, argv)
+    return node_config.parse_node_script_args(p, argv)
 
 
 def node_params(args: argparse.Namespace) -> dict[str, str]:
@@ -53,8 +49,8 @@ def node_params(args: argparse.Namespace) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
-    return run_node_script("run_brain", "petcat_brain.node", args.use_sim_time,
-                           node_params(args), extra)
+    return node_config.run_node_script("run_brain", "petcat_brain.node", args.use_sim_time,
+                                       node_params(args), extra)
 
 
 if __name__ == "__main__":

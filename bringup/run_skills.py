@@ -20,16 +20,12 @@ import sys
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bringup.node_config import (  # noqa: E402
-    node_script_parser,
-    parse_node_script_args,
-    run_node_script,
-)
+from bringup import node_config  # noqa: E402
 from petcat_skills.params import CLOCK_MODES, INITIAL_SKILLS  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[str]]:
-    p = node_script_parser(__doc__)
+    p = node_config.node_script_parser(__doc__)
     p.add_argument("--clock", choices=CLOCK_MODES, default="auto",
                    help="realtime: tick at 50 Hz on fresh state; lockstep: one tick per state "
                         "message; auto: tell them apart from the first states")
@@ -37,7 +33,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, list[
                    help="skill requested until the first /petcat/skill (default stay)")
     p.add_argument("--models-dir", type=pathlib.Path, default=None,
                    help="folder with walk.pt / crouch.pt and MANIFEST.json (default models/)")
-    return parse_node_script_args(p, argv)
+    return node_config.parse_node_script_args(p, argv)
 
 
 def node_params(args: argparse.Namespace) -> dict[str, str]:
@@ -52,8 +48,8 @@ def node_params(args: argparse.Namespace) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     args, extra = parse_args(argv)
-    return run_node_script("run_skills", "petcat_skills.node", args.use_sim_time,
-                           node_params(args), extra)
+    return node_config.run_node_script("run_skills", "petcat_skills.node", args.use_sim_time,
+                                       node_params(args), extra)
 
 
 if __name__ == "__main__":
