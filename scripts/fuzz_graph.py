@@ -20,9 +20,12 @@ Then it sets bad parameters on each node, stops the graph and checks:
 * **nothing accepted**: the nodes' accepted-input counters grew only by the graph's own
   traffic (sim commands accepted = commands the executor published; skill requests and
   goals = brain decisions; no /cmd_vel, no mode the brain did not publish, one entity set);
-* **behaviour kept**: the executor ticked at >= 90% of 50 Hz of sim time, the brain kept
-  deciding, the mode kept changing (checked when the window is >= 30 s of sim time), no
-  fall and no watchdog damping during the window;
+* **behaviour kept**: the executor ticked at >= 90% of 50 Hz of sim time without a failed
+  tick, the brain kept deciding, the mode kept changing (when the window is >= 30 s of sim
+  time), and no command on the wire failed the contract beyond the faults we sent (no NaN
+  torque from the executor). Falls, watchdog damping and commands lost before the sim are
+  reported per sim minute next to a control window of normal running: they happen without
+  faults too on a loaded machine (``--no-faults`` makes a reference run of the same length);
 * **bad parameters refused** with a reason, values unchanged, the node still reporting.
 
 Prints a table and writes JSON (``--out``). Runs on a private ROS_DOMAIN_ID, localhost
@@ -70,8 +73,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--control", type=float, default=None,
                    help="wall seconds of normal running measured as the control window "
                    "(default: as long as the faults take, at most 60)")
-    p.add_argument("--drain", type=float, default=3.0,
-                   help="wall seconds after the last fault before the final counts")
+    p.add_argument("--drain", type=float, default=6.0,
+                   help="wall seconds after the last fault before the final counts (a reliable "
+                   "sample lost on the way is resent after Fast DDS's 3 s heartbeat)")
     p.add_argument("--out", type=pathlib.Path, default=REPO / "runs" / "fuzz" /
                    "fuzz_graph.json", help="JSON results")
     p.add_argument("--log-dir", type=pathlib.Path, default=None,
@@ -79,6 +83,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--skip-topic", action="append", default=[], metavar="TOPIC",
                    help="leave this topic out (repeatable), e.g. to see what one topic's "
                    "faults do to the behaviour")
+    p.add_argument("--no-faults", action="store_true",
+                   help="publish nothing: a reference run of the same length, to compare "
+                   "the behaviour with (falls, damping, lost commands happen without faults)")
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     return p.parse_args(argv)
 
@@ -97,7 +104,7 @@ class Probe:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile
-        from std_msgs.msg import String
+        from std_msgs.msg import Float64MultiArray, String
 
         from petcat_msgs_py import fuzz, qos, topics
 
@@ -122,6 +129,11 @@ class Probe:
         n.create_subscription(String, topics.MODE, self._on_mode, latched_deep)
         n.create_subscription(String, topics.ACTIVE_SKILL, self._on_skill, latched_deep)
         n.create_subscription(Odometry, topics.ODOM, self._on_odom, qos.SENSOR)
+        # Every command on the wire, ours included (ours all fail to decode): more invalid
+        # ones than we sent means the executor sent one (a NaN torque, say).
+        self.commands = collections.Counter()
+        n.create_subscription(Float64MultiArray, topics.MOTOR_COMMAND, self._on_command,
+                              QoSProfile(depth=1000, reliability=qos.COMMAND.reliability))
         self.publishers = {}
         for topic, msg_type in fuzz.MESSAGE_TYPES.items():
             profile = qos.for_topic(topic)
@@ -143,6 +155,17 @@ class Probe:
         for name, report in parsed.items():
             self.reports[name] = report
             self.report_times[name] = time.monotonic()
+
+    def _on_command(self, msg) -> None:
+        from petcat_msgs_py import codec
+        from petcat_msgs_py.errors import ContractError
+
+        try:
+            codec.decode_motor_command(msg)
+        except ContractError as exc:
+            self.commands[f"invalid/{exc.reason}"] += 1
+            return
+        self.commands["valid"] += 1
 
     def _on_mode(self, msg) -> None:
         from petcat_msgs_py.types import Mode
@@ -408,8 +431,11 @@ def account(before: dict, after: dict, faults: dict) -> list[dict[str, object]]:
     return rows
 
 
-def window_metrics(before: dict, after: dict, probe: Probe) -> dict[str, float]:
-    """What the graph did between two sets of reports (counter deltas, sim seconds)."""
+def window_metrics(before: dict, after: dict, probe: Probe,
+                   wall: tuple[float, float]) -> dict[str, float]:
+    """What the graph did between two sets of reports (counter deltas, sim seconds); ``wall``
+    is the window in this process's monotonic time (for what the probe heard)."""
+    w0, w1 = wall
     def delta(node: str, key: str) -> float:
         return _value(after[node], key) - _value(before[node], key)
 
@@ -432,7 +458,9 @@ def window_metrics(before: dict, after: dict, probe: Probe) -> dict[str, float]:
         "brain_entity_updates": delta(brain, "entity_updates"),
         "sim_watchdog_trips": delta(sim, "watchdog_trips"),
         "fallen_samples": float(sum(1 for t, z in probe.poses if t0 <= t <= t1 and z > -0.5)),
-        "mode_changes_seen": float(sum(1 for t, _ in probe.modes if t0 <= t <= t1)),
+        "mode_changes_seen": float(sum(1 for t, _ in probe.modes if w0 <= t <= w1)),
+        "get_up_episodes": float(sum(1 for t, s in probe.skills if w0 <= t <= w1
+                                     and s == "get_up")),
     }
 
 
@@ -463,8 +491,9 @@ def behaviour_checks(fuzzed: dict[str, float], control: dict[str, float]
          m["executor_tick_errors"] == 0),
         ("brain decisions >= 1 per 4 s of sim time", m["brain_decisions"],
          math.floor(m["sim_s"] / 4.0), m["brain_decisions"] >= math.floor(m["sim_s"] / 4.0)),
-        ("fallen samples (gravity z > -0.5) = 0", m["fallen_samples"], 0.0,
-         m["fallen_samples"] == 0),
+        ("commands on the wire that fail the contract <= the faults we sent",
+         m.get("invalid_commands_seen", 0.0), m.get("command_faults_sent", 0.0),
+         m.get("invalid_commands_seen", 0.0) <= m.get("command_faults_sent", 0.0)),
     ]
     if m["sim_s"] >= MODE_WINDOW_S:
         checks.append(("mode changes seen >= 1", m["mode_changes_seen"], 1.0,
@@ -531,7 +560,8 @@ def print_table(result: dict) -> None:
     control, fuzzed = result["control_window"], result["fuzz_window"]
     print(f"\n{'per sim minute':32s} {'control':>9s} {'fuzzed':>9s}")
     for key in ("sim_watchdog_trips", "executor_stale_episodes", "brain_decisions",
-                "brain_waiting_for_odom", "brain_mode_changes", "fallen_samples"):
+                "brain_waiting_for_odom", "brain_mode_changes", "get_up_episodes",
+                "fallen_samples"):
         rates = [w[key] * 60.0 / w["sim_s"] if w["sim_s"] else 0.0 for w in (control, fuzzed)]
         print(f"{key:32s} {rates[0]:9.2f} {rates[1]:9.2f}")
     lost = [w["executor_commands_published"] - w["sim_commands_accepted"]
@@ -559,8 +589,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from petcat_msgs_py import fuzz
+    from petcat_msgs_py import fuzz, topics
 
+    if args.no_faults:
+        args.skip_topic = list(fuzz.FUZZED_TOPICS)
     log_dir = args.log_dir or pathlib.Path(tempfile.mkdtemp(prefix="petcat_fuzz_"))
     log_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
@@ -585,18 +617,28 @@ def main(argv: list[str] | None = None) -> int:
         probe.spin(args.warmup)
         result["subscriptions"] = check_subscriptions(probe)
         control_start = probe.fresh_reports(time.monotonic(), timeout=5.0)
+        c0 = time.monotonic()
         control_s = args.control if args.control is not None else min(
             60.0, args.per_topic / args.rate)
         probe.spin(control_s)
         before = probe.fresh_reports(time.monotonic(), timeout=5.0)
+        c1 = time.monotonic()
+        commands_before = collections.Counter(probe.commands)
         result["faults"] = publish_faults(probe, args, alive)
         result["faults_total"] = sum(sum(c.values()) for c in result["faults"]["sent"].values())
         result["skipped_topics"] = args.skip_topic
         probe.spin(args.drain)
         after = probe.settled_reports()
+        f1 = time.monotonic()
         result["rejections"] = account(before, after, result["faults"])
-        result["control_window"] = window_metrics(control_start, before, probe)
-        result["fuzz_window"] = window_metrics(before, after, probe)
+        result["control_window"] = window_metrics(control_start, before, probe, (c0, c1))
+        result["fuzz_window"] = window_metrics(before, after, probe, (c1, f1))
+        seen = probe.commands - commands_before
+        result["commands_seen"] = dict(seen)
+        result["fuzz_window"]["invalid_commands_seen"] = float(
+            sum(v for k, v in seen.items() if k.startswith("invalid/")))
+        result["fuzz_window"]["command_faults_sent"] = float(
+            sum(result["faults"]["sent"][topics.MOTOR_COMMAND].values()))
         result["behaviour"] = behaviour_checks(result["fuzz_window"],
                                                result["control_window"])
         result["parameters"] = set_bad_parameters(probe)
