@@ -733,7 +733,3 @@ def _truncated(message: object, rng: np.random.Generator) -> bytes:
 def kinds_of(topic: str) -> tuple[str, ...]:
     """The fault kinds generated for ``topic``, in the order they cycle."""
     return tuple(k.name for k in KINDS[topic])
-
-
-def expected_reasons(topic: str) -> set[str]:
-    return {k.expected for k in KINDS[topic]}
