@@ -45,6 +45,8 @@ STANDING_HEIGHT = 0.2
 HEIGHT_SLACK = 0.03
 #: Skills that keep the trunk at standing height (lie_belly and crouch are low on purpose).
 STANDING_SKILLS = ("stay", "walk")
+#: What shows that a respawned node is up again.
+FIRST_OUTPUT = {"skills": "motor command", "brain": "mode or diagnostics", "sim": "/clock"}
 #: Skills that are not brain control.
 NOT_BRAIN_CONTROL = ("damping", "get_up")
 
@@ -313,11 +315,12 @@ def summarise_faults(records: Sequence[FaultRecord], audit: CommandAudit,
     """One row per figure: what was measured over how many kills, its limit, pass/fail."""
     rows: list[dict[str, object]] = []
 
-    def row(figure: str, node: str, values: list[float | None], limit: float,
+    def row(figure: str, node: str, values: list[float | None], limit: float | None,
             unit: str, expected: int) -> None:
         s = _stats(values)
         missing = expected - int(s["n"])
-        ok = missing == 0 and (s["n"] == 0 or s["max"] <= limit + LIMIT_EPSILON)
+        ok = missing == 0 and (limit is None or s["n"] == 0
+                               or s["max"] <= limit + LIMIT_EPSILON)
         rows.append({"figure": figure, "node": node, "n": int(s["n"]), "missing": missing,
                      "median": s.get("median"), "p95": s.get("p95"), "max": s.get("max"),
                      "limit": limit, "unit": unit, "pass": bool(ok) and expected > 0})
@@ -331,6 +334,8 @@ def summarise_faults(records: Sequence[FaultRecord], audit: CommandAudit,
                 [r.damping_sim for r in rec], TARGET_DAMPING_SIM_S, "s sim", len(rec))
         row("respawn (process started)", node, [r.respawn_wall for r in rec],
             TARGET_RESPAWN_WALL_S, "s wall", len(rec))
+        row(f"kill -> first {FIRST_OUTPUT[node]} of the new process (info)", node,
+            [r.online_wall for r in rec], None, "s wall", len(rec))
         row("respawn -> standing under brain control", node,
             [r.recovery_wall for r in rec], TARGET_RECOVERY_WALL_S, "s wall", len(rec))
         if node == "sim":

@@ -11,7 +11,8 @@ kill, after a seeded random wait (sim s) once the robot is back under brain cont
 
 - executor killed: sim seconds from the kill until the sim's watchdog engages damping (the
   sim's /diagnostics ``watchdog_engaged_at``), limit 100 ms;
-- every node: wall seconds until the supervisor has respawned it (limit 2 s), and from the
+- every node: wall seconds until the supervisor has respawned it (limit 2 s; polled every
+  few ms here, every 0.1 s by run_all.py), until the new process is heard from, and from the
   respawn until the robot stands under brain control again, getting up first if it fell
   (limit 10 s): upright, running the skill the brain decided after the respawn, at standing
   height when that skill is stay or walk;
