@@ -464,15 +464,18 @@ def window_metrics(before: dict, after: dict, probe: Probe,
     }
 
 
-def behaviour_checks(fuzzed: dict[str, float], control: dict[str, float]
-                     ) -> list[dict[str, object]]:
-    """Nothing fuzzed was taken as input, and the cat lived as in the control window."""
+def behaviour_checks(fuzzed: dict[str, float], clock: str) -> list[dict[str, object]]:
+    """Nothing fuzzed was taken as input, and the cat kept living."""
     m = fuzzed
-    checks = [
-        # Nothing extra accepted (commands in flight at a report make a few of slack).
-        ("sim commands accepted <= executor commands published + 3",
-         m["sim_commands_accepted"], m["executor_commands_published"] + 3,
-         m["sim_commands_accepted"] <= m["executor_commands_published"] + 3),
+    checks = []
+    if clock == "realtime":
+        # Nothing extra accepted (commands in flight at a report make a few of slack). In
+        # lockstep the sim steps several times real time, and the nodes' reports are up to
+        # a second apart: their counters cannot be compared; the wire check below still is.
+        checks.append(("sim commands accepted <= executor commands published + 3",
+                       m["sim_commands_accepted"], m["executor_commands_published"] + 3,
+                       m["sim_commands_accepted"] <= m["executor_commands_published"] + 3))
+    checks += [
         ("executor skill requests = brain decisions (+-2)", m["executor_skill_requests"],
          m["brain_decisions"], abs(m["executor_skill_requests"] - m["brain_decisions"]) <= 2),
         ("executor goals = brain decisions (+-2)", m["executor_goals"], m["brain_decisions"],
@@ -639,8 +642,7 @@ def main(argv: list[str] | None = None) -> int:
             sum(v for k, v in seen.items() if k.startswith("invalid/")))
         result["fuzz_window"]["command_faults_sent"] = float(
             sum(result["faults"]["sent"][topics.MOTOR_COMMAND].values()))
-        result["behaviour"] = behaviour_checks(result["fuzz_window"],
-                                               result["control_window"])
+        result["behaviour"] = behaviour_checks(result["fuzz_window"], args.clock)
         result["parameters"] = set_bad_parameters(probe)
         final = probe.fresh_reports(time.monotonic(), timeout=5.0)
         result["alive_after_parameters"] = {n: r.level.name for n, r in final.items()}
