@@ -22,10 +22,7 @@ import math
 import os
 import pathlib
 import platform
-import signal
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -42,6 +39,7 @@ from rclpy.experimental import EventsExecutor  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import String, UInt8  # noqa: E402
 
+from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 from petcat_msgs_py import codec, manifest, qos, topics  # noqa: E402
 from petcat_msgs_py.types import Mode, SkillId, quat_to_matrix  # noqa: E402
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE, WALK_SPEED  # noqa: E402
@@ -69,47 +67,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-class Node:
-    """A child process (``python -m package --ros-args -p ...``), its output kept."""
+def start_node(module: str, **params: object) -> ChildProcess:
+    """``python -m module --ros-args -p ...`` as a child process, its output kept."""
+    return ChildProcess(ros_node_command(module, **params), name=module)
 
-    def __init__(self, package: str, **params: object) -> None:
-        args = [sys.executable, "-m", package, "--ros-args"]
-        for k, v in params.items():
-            args += ["-p", f"{k}:={v}"]
-        self.log = tempfile.TemporaryFile(mode="w+")
-        self.proc = subprocess.Popen(args, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
-        self.package = package
 
-    def count(self, text: str) -> int:
-        """Lines of this process's output so far that contain ``text``."""
-        self.log.flush()
-        self.log.seek(0)
-        n = sum(text in line for line in self.log)
-        self.log.seek(0, os.SEEK_END)
-        return n
-
-    def check(self) -> None:
-        if self.proc.poll() is not None:
-            self.log.seek(0)
-            raise SystemExit(f"{self.package} exited with {self.proc.returncode}:\n"
-                             f"{self.log.read()[-3000:]}")
-
-    def stop(self) -> None:
-        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGKILL, 3.0)):
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
-        self.log.close()
+def check_running(child: ChildProcess) -> None:
+    if not child.running:
+        raise SystemExit(f"{child.name} exited with {child.returncode}:\n"
+                         f"{child.output()[-3000:]}")
 
 
 class Probe:
     """Publishes mode, goal and skill; follows /odom, /imu and the active skill."""
 
-    def __init__(self, context: rclpy.context.Context, nodes: list[Node]) -> None:
+    def __init__(self, context: rclpy.context.Context, nodes: list[ChildProcess]) -> None:
         self.nodes = nodes
         self.node = rclpy.create_node("goal_following_probe", context=context)
         self.executor = EventsExecutor(context=context)
@@ -141,8 +113,8 @@ class Probe:
     def spin_until(self, done, timeout: float, what: str) -> None:
         end = time.monotonic() + timeout
         while not done():
-            for node in self.nodes:
-                node.check()
+            for child in self.nodes:
+                check_running(child)
             if time.monotonic() > end:
                 raise SystemExit(f"timed out after {timeout} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.02)
@@ -222,8 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     for mode in args.modes:
         Mode.parse(mode)
     load = os.getloadavg()
-    nodes = [Node("petcat_sim", scene="flat", clock_mode="realtime"),
-             Node("petcat_skills", models_dir=str(args.models_dir))]
+    nodes = [start_node("petcat_sim", scene="flat", clock_mode="realtime"),
+             start_node("petcat_skills", models_dir=str(args.models_dir))]
     context = rclpy.context.Context()
     rclpy.init(context=context)
     probe = Probe(context, nodes)
@@ -245,8 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         probe.close()
         rclpy.shutdown(context=context)
-        for node in reversed(nodes):
-            node.stop()
+        for child in reversed(nodes):
+            child.stop()
 
     print(f"\n{'mode':<10} {'dir':>6} {'reached':>8} {'time s':>7} {'mean':>6} "
           f"{'cruise':>6} {'target':>6} {'final m':>8} {'fell':>5} {'wd':>3} {'stale':>5}")

@@ -3,41 +3,83 @@ on sys.path)."""
 
 from __future__ import annotations
 
+import collections
 import pathlib
-import signal
-import subprocess
 import sys
-import tempfile
+import time
+from collections.abc import Callable
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))  # bringup/ is not an installed package
+
+from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 
 
-class SimProcess:
+class SimProcess(ChildProcess):
     """``python -m petcat_sim --ros-args -p ...`` with its output kept for failure reports."""
 
     def __init__(self, **params: object) -> None:
-        args = [sys.executable, "-m", "petcat_sim", "--ros-args"]
-        for k, v in params.items():
-            args += ["-p", f"{k}:={v}"]
-        self.log = tempfile.TemporaryFile(mode="w+")
-        self.proc = subprocess.Popen(args, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT)
+        super().__init__(ros_node_command("petcat_sim", **params), name="sim")
 
-    def output(self) -> str:
-        self.log.seek(0)
-        return self.log.read()
 
-    @property
-    def running(self) -> bool:
-        return self.proc.poll() is None
+class TopicProbe:
+    """A test node recording (wall receipt time, message) per topic and publishing motor
+    commands, spun in bounded loops that fail, with its output, when ``child`` exits."""
 
-    def stop(self) -> int:
-        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
-        self.log.close()
-        return self.proc.returncode
+    def __init__(self, context: object, child: ChildProcess, node_name: str) -> None:
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from std_msgs.msg import Float64MultiArray
+
+        from petcat_msgs_py import qos, topics
+
+        self.child = child
+        self.node = rclpy.create_node(node_name, context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list[tuple[float, object]]] = collections.defaultdict(list)
+        self.command_pub = self.node.create_publisher(Float64MultiArray, topics.MOTOR_COMMAND,
+                                                      qos.COMMAND)
+        self.commands_sent = 0
+
+    def subscribe(self, topic: str, msg_type: type, profile: object = None) -> None:
+        """Record ``topic`` (QoS: the contract's profile for it unless given)."""
+        from petcat_msgs_py import qos
+
+        profile = profile if profile is not None else qos.for_topic(topic)
+
+        def store(msg: object, topic: str = topic) -> None:
+            self.received[topic].append((time.monotonic(), msg))
+
+        self.node.create_subscription(msg_type, topic, store, profile)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str,
+                   every: Callable[[], None] | None = None) -> None:
+        end = time.monotonic() + timeout
+        while not done():
+            if not self.child.running:
+                raise AssertionError(f"{self.child.name} exited (status "
+                                     f"{self.child.returncode}) while waiting for {what}:\n"
+                                     f"{self.child.output()[-3000:]}")
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout:g} s waiting for {what}\n"
+                                     f"{self.child.name} output:\n"
+                                     f"{self.child.output()[-3000:]}")
+            self.executor.spin_once(timeout_sec=0.005)
+            if every is not None:
+                every()
+
+    def spin_for(self, seconds: float, every: Callable[[], None] | None = None) -> None:
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "time", every)
+
+    def send(self, cmd: object) -> None:
+        from petcat_msgs_py.codec import encode_motor_command
+
+        self.command_pub.publish(encode_motor_command(cmd))
+        self.commands_sent += 1
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()

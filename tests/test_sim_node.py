@@ -7,7 +7,6 @@ loops. Rates are checked on wall-clock receipt and on sim-time stamps.
 
 from __future__ import annotations
 
-import collections
 import math
 import subprocess
 import sys
@@ -22,15 +21,14 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
-from helpers import REPO, SimProcess  # noqa: E402
+from helpers import REPO, SimProcess, TopicProbe  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from petcat_msgs_py import qos, robot, topics  # noqa: E402
+from petcat_msgs_py import robot, topics  # noqa: E402
 from petcat_msgs_py.codec import (  # noqa: E402
     decode_point,
     decode_robot_state,
@@ -88,41 +86,12 @@ def lockstep_sim():
 # --------------------------------------------------------------------------- probe node
 
 
-class Probe:
+class Probe(TopicProbe):
     """A test node recording (wall time, message) per topic, spun in bounded loops."""
 
     def __init__(self, context: rclpy.context.Context, sim: SimProcess) -> None:
-        self.node = rclpy.create_node("sim_probe", context=context)
-        self.executor = EventsExecutor(context=context)
-        self.executor.add_node(self.node)
+        super().__init__(context, sim, "sim_probe")
         self.sim = sim
-        self.received: dict[str, list[tuple[float, object]]] = collections.defaultdict(list)
-        self.command_pub = self.node.create_publisher(
-            Float64MultiArray, topics.MOTOR_COMMAND, qos.COMMAND)
-
-    def subscribe(self, topic: str, msg_type: type, profile=None) -> None:
-        profile = profile if profile is not None else qos.for_topic(topic)
-
-        def store(msg, topic=topic):
-            self.received[topic].append((time.monotonic(), msg))
-
-        self.node.create_subscription(msg_type, topic, store, profile)
-
-    def spin_until(self, done: Callable[[], bool], timeout: float, what: str,
-                   every: Callable[[], None] | None = None) -> None:
-        end = time.monotonic() + timeout
-        while not done():
-            assert self.sim.running, f"sim died while waiting for {what}:\n{self.sim.output()}"
-            if time.monotonic() > end:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}\n"
-                                     f"sim output:\n{self.sim.output()[-3000:]}")
-            self.executor.spin_once(timeout_sec=0.01)
-            if every is not None:
-                every()
-
-    def spin_for(self, seconds: float, every: Callable[[], None] | None = None) -> None:
-        end = time.monotonic() + seconds
-        self.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "time", every)
 
     def diagnostics(self, since: int = 0) -> list[StatusReport]:
         return [parse_diagnostic_array(m)[SIM_STATUS]
@@ -135,11 +104,7 @@ class Probe:
         return self.diagnostics(n)[-1]
 
     def send(self, cmd: MotorCommand = HOLD) -> None:
-        self.command_pub.publish(encode_motor_command(cmd))
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
+        super().send(cmd)
 
 
 @pytest.fixture

@@ -92,7 +92,7 @@ def driver(driver_spec: DriverSpec):
     try:
         yield proc
     finally:
-        proc.close()
+        proc.stop()
 
 
 def _probe(ros_context, driver: DriverProcess, listen: tuple[str, ...]):

@@ -417,7 +417,7 @@ def test_bad_commands_are_rejected_counted_and_survived(driver, command_probe,
 def test_sigint_stops_the_driver(driver, probe):
     """Last in the module: it stops the module's driver (a second instance of the driver on
     the same graph could not be told apart from the first)."""
-    driver.signal_group(2)  # SIGINT, as Ctrl-C and bringup's supervisor send it
+    driver.signal(2)  # SIGINT to its group, as Ctrl-C and bringup's supervisor send it
     deadline = time.monotonic() + 5.0
     while driver.running and time.monotonic() < deadline:
         probe.executor.spin_once(timeout_sec=0.05)
