@@ -83,3 +83,48 @@ class TopicProbe:
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def sim_fixture(**params: object):
+    """Body of a sim fixture: a SimProcess with ``params`` until the fixture ends, then
+    stopped (resumed first, in case a test paused it with SIGSTOP); it must exit 0."""
+    import signal
+
+    sim = SimProcess(**params)
+    try:
+        yield sim
+    finally:
+        if sim.running:
+            sim.proc.send_signal(signal.SIGCONT)
+        rc = sim.stop()
+        assert rc == 0, f"sim exited with {rc}"
+
+
+def bad_motor_commands(good: object) -> dict[str, object]:
+    """One /petcat/motor_command message per rejection reason of petcat_msgs_py.errors, each
+    a corruption of the valid MotorCommand ``good``: {reason: Float64MultiArray}."""
+    import math
+
+    import numpy as np
+
+    from petcat_msgs_py import codec, robot, topics
+    from petcat_msgs_py.types import MotorCommand
+
+    def valid():
+        return codec.encode_motor_command(good)
+
+    wrong_size = valid()
+    wrong_size.data = list(wrong_size.data)[:-1]
+    non_finite = valid()
+    data = list(non_finite.data)
+    data[7] = math.nan
+    non_finite.data = data
+    joint_names = valid()
+    joint_names.layout.dim[0].label = topics.MOTOR_ROWS_LABEL.replace("RL_calf_joint",
+                                                                      "RL_tail_joint")
+    out_of_range = codec.encode_motor_command(MotorCommand(
+        q=good.q, dq=good.dq, kp=np.full(robot.NUM_JOINTS, 500.0), kd=good.kd, tau=good.tau))
+    bad_layout = valid()
+    bad_layout.layout.data_offset = 3
+    return {"wrong_size": wrong_size, "non_finite": non_finite, "joint_names": joint_names,
+            "out_of_range": out_of_range, "bad_layout": bad_layout}

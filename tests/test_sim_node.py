@@ -7,7 +7,6 @@ loops. Rates are checked on wall-clock receipt and on sim-time stamps.
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 import time
@@ -21,18 +20,16 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
-from helpers import REPO, SimProcess, TopicProbe  # noqa: E402
+from helpers import REPO, SimProcess, TopicProbe, bad_motor_commands, sim_fixture  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from petcat_msgs_py import robot, topics  # noqa: E402
 from petcat_msgs_py.codec import (  # noqa: E402
     decode_point,
     decode_robot_state,
-    encode_motor_command,
     stamp_from_msg,
 )
 from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
@@ -64,23 +61,14 @@ HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
 # --------------------------------------------------------------------------- sim process
 
 
-def _sim_fixture(**params: object):
-    sim = SimProcess(**params)
-    try:
-        yield sim
-    finally:
-        rc = sim.stop()
-        assert rc == 0, f"sim exited with {rc}"
-
-
 @pytest.fixture(scope="class")
 def realtime_sim():
-    yield from _sim_fixture(clock_mode="realtime")
+    yield from sim_fixture(clock_mode="realtime")
 
 
 @pytest.fixture(scope="class")
 def lockstep_sim():
-    yield from _sim_fixture(clock_mode="lockstep")
+    yield from sim_fixture(clock_mode="lockstep")
 
 
 # --------------------------------------------------------------------------- probe node
@@ -252,24 +240,7 @@ class TestRealtime:
         _wait_for_sim(probe)
         baseline = probe.next_diagnostics()
 
-        def good() -> Float64MultiArray:
-            return encode_motor_command(HOLD)
-
-        wrong_size = good()
-        wrong_size.data = list(wrong_size.data)[:-1]
-        nan = good()
-        data = list(nan.data)
-        data[7] = math.nan
-        nan.data = data
-        unknown_joint = good()
-        unknown_joint.layout.dim[0].label = topics.MOTOR_ROWS_LABEL.replace(
-            "RL_calf_joint", "RL_tail_joint")
-        out_of_range = encode_motor_command(
-            MotorCommand(q=HOLD.q, dq=HOLD.dq, kp=np.full(12, 500.0), kd=HOLD.kd, tau=HOLD.tau))
-        bad_layout = good()
-        bad_layout.layout.data_offset = 3
-        cases = {"wrong_size": wrong_size, "non_finite": nan, "joint_names": unknown_joint,
-                 "out_of_range": out_of_range, "bad_layout": bad_layout}
+        cases = bad_motor_commands(HOLD)
         accepted_before = int(baseline.values["commands_accepted"])
         for msg in cases.values():
             probe.command_pub.publish(msg)

@@ -28,7 +28,7 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, Twist  # noqa: E402
-from helpers import REPO, SimProcess  # noqa: E402
+from helpers import REPO, SimProcess, sim_fixture  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
@@ -148,31 +148,20 @@ def test_every_parameter_has_a_description_and_the_defaults_validate():
 # --------------------------------------------------------------------------- graph harness
 
 
-def _sim_fixture(**params: object):
-    sim = SimProcess(scene="flat", **params)
-    try:
-        yield sim
-    finally:
-        if sim.running:
-            sim.proc.send_signal(signal.SIGCONT)  # in case a test stopped it
-        rc = sim.stop()
-        assert rc == 0, f"sim exited with {rc}"
-
-
 @pytest.fixture(scope="class")
 def lockstep_sim():
-    yield from _sim_fixture(clock_mode="lockstep")
+    yield from sim_fixture(scene="flat", clock_mode="lockstep")
 
 
 @pytest.fixture(scope="class")
 def fallen_lockstep_sim():
-    yield from _sim_fixture(clock_mode="lockstep", initial_pose="fallen",
-                            seed=ON_ITS_BACK_SEED)
+    yield from sim_fixture(scene="flat", clock_mode="lockstep", initial_pose="fallen",
+                           seed=ON_ITS_BACK_SEED)
 
 
 @pytest.fixture(scope="class")
 def realtime_sim():
-    yield from _sim_fixture(clock_mode="realtime")
+    yield from sim_fixture(scene="flat", clock_mode="realtime")
 
 
 @pytest.fixture
@@ -577,7 +566,7 @@ def _installed_walk() -> pathlib.Path:
 @pytest.fixture
 def fresh_lockstep_sim():
     """A lockstep sim for one test: the robot starts at the origin, whatever ran before."""
-    yield from _sim_fixture(clock_mode="lockstep")
+    yield from sim_fixture(scene="flat", clock_mode="lockstep")
 
 
 def _base_xy(g: Graph) -> np.ndarray:

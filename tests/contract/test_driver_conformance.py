@@ -21,7 +21,6 @@ per module and probed over DDS from a fresh rclpy Context per test:
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -34,8 +33,8 @@ from driver_harness import (  # noqa: E402
     WATCHDOG_KEY,
     DriverProbe,
 )
+from helpers import bad_motor_commands  # noqa: E402
 from rclpy.qos import QoSCompatibility, QoSProfile, qos_check_compatible  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from petcat_msgs_py import codec, qos, robot, topics  # noqa: E402
 from petcat_msgs_py.diagnostics import Level  # noqa: E402
@@ -336,29 +335,6 @@ def test_damping_within_100ms_of_the_last_command(driver, command_probe, effort_
 # --------------------------------------------------------------------------- bad commands
 
 
-def _bad_commands() -> dict[str, Float64MultiArray]:
-    """One message per rejection reason of petcat_msgs_py.errors."""
-    def good() -> Float64MultiArray:
-        return codec.encode_motor_command(STAND)
-
-    wrong_size = good()
-    wrong_size.data = list(wrong_size.data)[:-1]
-    non_finite = good()
-    data = list(non_finite.data)
-    data[7] = math.nan
-    non_finite.data = data
-    joint_names = good()
-    joint_names.layout.dim[0].label = topics.MOTOR_ROWS_LABEL.replace("RL_calf_joint",
-                                                                      "RL_tail_joint")
-    out_of_range = codec.encode_motor_command(MotorCommand(
-        q=STAND.q, dq=STAND.dq, kp=np.full(robot.NUM_JOINTS, 500.0), kd=STAND.kd,
-        tau=STAND.tau))
-    bad_layout = good()
-    bad_layout.layout.data_offset = 3
-    return {"wrong_size": wrong_size, "non_finite": non_finite, "joint_names": joint_names,
-            "out_of_range": out_of_range, "bad_layout": bad_layout}
-
-
 def test_bad_commands_are_rejected_counted_and_survived(driver, command_probe,
                                                         effort_tolerance):
     probe = command_probe
@@ -366,7 +342,7 @@ def test_bad_commands_are_rejected_counted_and_survived(driver, command_probe,
     baseline = probe.next_status()
     assert baseline.values[WATCHDOG_KEY] == "true", "an uncommanded driver must be damping"
     accepted_before = int(baseline.values[ACCEPTED_KEY])
-    cases = _bad_commands()
+    cases = bad_motor_commands(STAND)
     start = len(probe.received[topics.JOINT_STATES])
     for msg in cases.values():
         probe.command_pub.publish(msg)
