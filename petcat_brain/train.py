@@ -18,7 +18,6 @@ model) are copied to ``models/`` and recorded in models/MANIFEST.json.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import pathlib
@@ -27,7 +26,7 @@ import shlex
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
@@ -36,6 +35,7 @@ from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
 from petcat_msgs_py import manifest
+from petcat_skills.cli import given_flags
 from petcat_skills.sb3_progress import PPO_LOSS_COLUMNS, TrainingProgress, resume_point
 
 
@@ -75,14 +75,7 @@ SMOKE = {"total_timesteps": 128, "episode_decisions": 24, "checkpoint_every": 64
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    for f in fields(Args):
-        flag = f"--{f.name.replace('_', '-')}"
-        if isinstance(f.default, bool):
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
-        else:
-            p.add_argument(flag, type=type(f.default), default=None)
-    given = {k: v for k, v in vars(p.parse_args(argv)).items() if v is not None}
+    given, _ = given_flags(Args, argv, __doc__.split("\n")[0])
     if given.get("smoke"):
         given = {**SMOKE, "run_dir": "runs/brain_smoke", **given, "install": False}
     return Args(**given)

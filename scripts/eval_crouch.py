@@ -19,17 +19,17 @@ stance the policy is a residual around, no learning): what the RL adds over it.
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.crouch import env as crouch_env  # noqa: E402
 from petcat_skills.crouch import evaluate as crouch_eval  # noqa: E402
 from petcat_skills.policy import load_policy, load_policy_file  # noqa: E402
@@ -50,14 +50,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    for f in fields(Args):
-        flag = f"--{f.name.replace('_', '-')}"
-        if isinstance(f.default, bool):
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default)
-        else:
-            p.add_argument(flag, type=type(f.default), default=f.default)
-    return Args(**vars(p.parse_args(argv)))
+    return parse_dataclass_args(Args, argv, __doc__.split("\n")[0])
 
 
 def nominal_stance(obs):

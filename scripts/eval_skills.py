@@ -17,13 +17,12 @@ standing (trunk z >= 0.25 m, projected gravity z < -0.95, held 0.5 s) within 8 s
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -31,6 +30,7 @@ from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_sim.physics import PhysicsCore
 from petcat_skills import keyframes
+from petcat_skills.cli import parse_dataclass_args
 from petcat_skills.executor import SkillExecutorCore
 from petcat_skills.skills.base import PoseRamp
 
@@ -61,10 +61,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    for f in fields(Args):
-        p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
-    return Args(**vars(p.parse_args(argv)))
+    return parse_dataclass_args(Args, argv, __doc__.split("\n")[0])
 
 
 # ---------------------------------------------------------------------- driving

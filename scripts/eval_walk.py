@@ -13,8 +13,6 @@ planar error vector, the per-axis RMSEs are in the JSON too.
 
 from __future__ import annotations
 
-import argparse
-import ast
 import dataclasses
 import json
 import pathlib
@@ -28,6 +26,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest, robot  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy, load_policy_file  # noqa: E402
 from petcat_skills.walk import evaluate as ev  # noqa: E402
 from petcat_skills.walk.export import record_walk  # noqa: E402
@@ -61,20 +60,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    tree = ast.parse(pathlib.Path(__file__).read_text())
-    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Args").body
-    docs = {s.target.id: n.value.value for s, n in zip(body, body[1:], strict=False)
-            if isinstance(s, ast.AnnAssign) and isinstance(n, ast.Expr)
-            and isinstance(n.value, ast.Constant)}
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action="store_true", help=docs.get(f.name, ""))
-        else:
-            kind = {"int": int, "float": float}.get(str(f.type), str)
-            parser.add_argument(flag, type=kind, default=f.default, help=docs.get(f.name, ""))
-    return Args(**vars(parser.parse_args(argv)))
+    return parse_dataclass_args(Args, argv, __doc__.split("\n\n")[0])
 
 
 def load_student(path: str):

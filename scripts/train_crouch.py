@@ -20,7 +20,6 @@ resumable), learning_curve.png, eval.json, crouch.pt (the exported policy).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
@@ -30,7 +29,7 @@ import shlex
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -39,6 +38,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest  # noqa: E402
+from petcat_skills.cli import given_flags  # noqa: E402
 from petcat_skills.crouch import evaluate as crouch_eval  # noqa: E402
 from petcat_skills.crouch.env import CrouchEnv, CrouchEnvConfig  # noqa: E402
 from petcat_skills.crouch.export import (  # noqa: E402
@@ -96,14 +96,7 @@ SMOKE = {"total_timesteps": 256, "n_envs": 2, "n_steps": 64, "batch_size": 64, "
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    for f in fields(Args):
-        flag = f"--{f.name.replace('_', '-')}"
-        if isinstance(f.default, bool):
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
-        else:
-            p.add_argument(flag, type=type(f.default), default=None)
-    given = {k: v for k, v in vars(p.parse_args(argv)).items() if v is not None}
+    given, p = given_flags(Args, argv, __doc__.split("\n")[0])
     if given.get("smoke"):
         given = {**SMOKE, **given, "install": False}
     args = Args(**given)

@@ -21,8 +21,6 @@ only, by path; nothing of it is copied into the project.
 
 from __future__ import annotations
 
-import argparse
-import ast
 import dataclasses
 import json
 import os
@@ -40,6 +38,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy_file  # noqa: E402
 from petcat_skills.walk import command_map as cmap  # noqa: E402
 from petcat_skills.walk import evaluate  # noqa: E402
@@ -83,28 +82,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    docs = _field_docs()
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            parser.add_argument(flag, action="store_true", help=docs.get(f.name, ""))
-        else:
-            kind = {"int": int, "float": float}.get(str(f.type), str)
-            parser.add_argument(flag, type=kind, default=f.default, help=docs.get(f.name, ""))
-    return Args(**vars(parser.parse_args(argv)))
-
-
-def _field_docs() -> dict[str, str]:
-    """The one-line string under each Args field (CleanRL style), for --help."""
-    tree = ast.parse(pathlib.Path(__file__).read_text())
-    body = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Args").body
-    docs = {}
-    for stmt, nxt in zip(body, body[1:], strict=False):
-        if (isinstance(stmt, ast.AnnAssign) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            docs[stmt.target.id] = nxt.value.value
-    return docs
+    return parse_dataclass_args(Args, argv, __doc__.split("\n\n")[0])
 
 
 class Run:

@@ -20,12 +20,11 @@ to ``--out``; paste its ``keyframes`` block into GetUpKeyframes' defaults.
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 import time
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from tqdm import tqdm
@@ -34,6 +33,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from eval_skills import Rig, eval_get_up_once  # noqa: E402
 
 from petcat_skills import keyframes  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
 
 FAILURE_WEIGHT = 300.0
@@ -78,10 +78,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    for f in fields(Args):
-        p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
-    return Args(**vars(p.parse_args(argv)))
+    return parse_dataclass_args(Args, argv, __doc__.split("\n")[0])
 
 
 def encode(frames: keyframes.GetUpKeyframes) -> np.ndarray:
