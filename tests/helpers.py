@@ -128,3 +128,36 @@ def bad_motor_commands(good: object) -> dict[str, object]:
     bad_layout.layout.data_offset = 3
     return {"wrong_size": wrong_size, "non_finite": non_finite, "joint_names": joint_names,
             "out_of_range": out_of_range, "bad_layout": bad_layout}
+
+
+class FakePolicy:
+    """A LoadedPolicy stand-in with a constant action (no torch needed); ``seen`` keeps the
+    observations it was given. Command box: the walk policy's unless given."""
+
+    class metadata:  # noqa: N801 - mirrors LoadedPolicy.metadata
+        command_names = ["vx", "vy", "wz"]
+        action_scale = 0.5
+
+    source = "fake"
+
+    def __init__(self, action: float = 0.1, command_low: tuple = (-1.0, -0.5, -1.0),
+                 command_high: tuple = (1.0, 0.5, 1.0)) -> None:
+        import numpy as np
+
+        from petcat_msgs_py import robot
+
+        self._np = np
+        self.action = action
+        self.default_pose = robot.HOME_POSE
+        self.kp = np.full(robot.NUM_JOINTS, 35.0)
+        self.kd = np.zeros(robot.NUM_JOINTS)
+        self.command_low = np.asarray(command_low, dtype=float)
+        self.command_high = np.asarray(command_high, dtype=float)
+        self.seen: list = []
+
+    def act(self, obs):
+        self.seen.append(obs)
+        return self._np.full(len(self.default_pose), self.action)
+
+    def joint_targets(self, action):
+        return self.default_pose + self.metadata.action_scale * action

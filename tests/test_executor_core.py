@@ -4,6 +4,7 @@ the way the executor node drives it."""
 
 from __future__ import annotations
 
+import helpers
 import numpy as np
 import pytest
 
@@ -15,28 +16,11 @@ from petcat_skills.executor import STALE_STATE_TIMEOUT, SkillExecutorCore
 from petcat_skills.skills import MAX_BLEND_STEP
 
 
-class FakePolicy:
-    """A LoadedPolicy stand-in with a constant action (no torch needed)."""
-
-    class metadata:  # noqa: N801 - mirrors LoadedPolicy.metadata
-        command_names = ["vx", "vy", "wz"]
-        action_scale = 0.5
-
-    source = "fake"
-    default_pose = robot.HOME_POSE
-    kp = np.full(12, 35.0)
-    kd = np.zeros(12)
-    command_low = np.full(3, -1.0)
-    command_high = np.full(3, 1.0)
+class FakePolicy(helpers.FakePolicy):
+    """helpers.FakePolicy with the [-1, 1]^3 command box these tests were written for."""
 
     def __init__(self, action: float) -> None:
-        self.action = action
-
-    def act(self, obs):
-        return np.full(12, self.action)
-
-    def joint_targets(self, action):
-        return self.default_pose + 0.5 * action
+        super().__init__(action, command_low=(-1.0, -1.0, -1.0), command_high=(1.0, 1.0, 1.0))
 
 
 class Loop:

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import FakePolicy
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.errors import NonFiniteError
@@ -292,34 +293,8 @@ def test_get_up_rights_a_robot_on_its_back_first():
 
 
 # ---------------------------------------------------------------------- policy skill
-class _FakePolicy:
-    """Stands in for LoadedPolicy in the command-mapping tests (no torch needed)."""
-
-    class metadata:  # noqa: N801 - mirrors LoadedPolicy.metadata
-        command_names = ["vx", "vy", "wz"]
-        action_scale = 0.5
-
-    source = "fake"
-    default_pose = robot.HOME_POSE
-    kp = np.full(12, 35.0)
-    kd = np.zeros(12)
-    command_low = np.array([-1.0, -0.5, -1.0])
-    command_high = np.array([1.0, 0.5, 1.0])
-
-    def __init__(self, action: float = 0.1) -> None:
-        self.action = action
-        self.seen: list[np.ndarray] = []
-
-    def act(self, obs):
-        self.seen.append(obs)
-        return np.full(12, self.action)
-
-    def joint_targets(self, action):
-        return self.default_pose + 0.5 * action
-
-
 def test_policy_skill_maps_actions_to_targets_and_clips_commands():
-    policy = _FakePolicy()
+    policy = FakePolicy()
     skill = PolicySkill("walk", policy)
     skill.activate(tilted_state())
     ctx = SkillContext(now=1.0, cmd_vel=np.array([3.0, 0.0, -0.2]), cmd_vel_age=0.1)
@@ -332,7 +307,7 @@ def test_policy_skill_maps_actions_to_targets_and_clips_commands():
 
 
 def test_policy_skill_refuses_a_non_finite_action():
-    skill = PolicySkill("walk", _FakePolicy(action=float("nan")))
+    skill = PolicySkill("walk", FakePolicy(action=float("nan")))
     skill.activate(tilted_state())
     with pytest.raises(NonFiniteError, match="non-finite action"):
         skill.step(tilted_state())
