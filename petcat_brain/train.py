@@ -246,14 +246,7 @@ def train(args: Args) -> dict:
     (run_dir / "args.json").write_text(json.dumps(asdict(args), indent=2))
 
     progress = Progress(args, run_dir, start, wall_before)
-    try:
-        remaining = max(0, args.total_timesteps - start)
-        if remaining:
-            model.learn(total_timesteps=remaining, callback=progress.callback(),
-                        reset_num_timesteps=start == 0)
-        progress.checkpoint(model, model.num_timesteps)
-    finally:
-        progress.close()
+    progress.learn(model, start)
     train_wall = progress.wall()
     env_steps = int(model.num_timesteps)
     model_path = run_dir / BRAIN_MODEL

@@ -5,8 +5,8 @@ counted across resumes.
 
 A training script subclasses :class:`TrainingProgress`, names its CSV columns and writes its
 own rows and checkpoint files (``episode``, ``ppo_row``, ``checkpoint``); the bar, the files,
-the SB3 callback, the wall-clock accounting and progress.json live here. Used by
-``scripts/train_crouch.py`` and ``petcat_brain/train.py``.
+the SB3 callback and ``learn``, the wall-clock accounting and progress.json live here. Used
+by ``scripts/train_crouch.py`` and ``petcat_brain/train.py``.
 """
 
 from __future__ import annotations
@@ -113,6 +113,18 @@ class TrainingProgress:
                     progress.checkpoint_if_due(self.model, self.num_timesteps)
 
         return _Callback()
+
+    def learn(self, model, start_step: int) -> None:
+        """Train ``model`` from ``start_step`` up to ``total_timesteps`` (or the wall-clock
+        limit) under this keeper, checkpoint where it ended, and close the files."""
+        try:
+            remaining = max(0, self.args.total_timesteps - start_step)
+            if remaining:
+                model.learn(total_timesteps=remaining, callback=self.callback(),
+                            reset_num_timesteps=start_step == 0)
+            self.checkpoint(model, model.num_timesteps)
+        finally:
+            self.close()
 
     def checkpoint_if_due(self, model, step: int) -> None:
         if step - self.last_ckpt >= self.args.checkpoint_every:

@@ -289,14 +289,7 @@ def train(args: Args, command: str) -> dict:
     progress = Progress(args, run_dir, start, wall_before)
     if start == 0:
         progress.checkpoint(model, 0)  # the untrained policy, for --eval-checkpoints
-    try:
-        remaining = max(0, args.total_timesteps - start)
-        if remaining:
-            model.learn(total_timesteps=remaining, callback=progress.callback(),
-                        reset_num_timesteps=start == 0)
-        progress.checkpoint(model, model.num_timesteps)
-    finally:
-        progress.close()
+    progress.learn(model, start)
     train_wall = progress.wall()
     policy = from_sb3(model, venv.obs_rms, venv.clip_obs, venv.epsilon)
     venv.close()
