@@ -21,7 +21,15 @@ from typing import Protocol
 
 import numpy as np
 
-from petcat_brain.attractor import GateResult, ModeAttractor, ModeChange, Outcome, SkillGate
+from petcat_brain.attractor import (
+    GateResult,
+    ModeAttractor,
+    ModeChange,
+    Outcome,
+    SkillGate,
+    SkillStatus,
+    skill_status,
+)
 from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
 from petcat_brain.installed import mask_uninstalled
 from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
@@ -176,6 +184,10 @@ class BrainCore:
         self.policy: BrainPolicy = self._policy_given or RandomPolicy(streams[5])
         self.dispatches: Counter = Counter()
         """(mode name or "none", skill name) -> decisions that dispatched that skill"""
+        self.running = SkillId.STAY
+        """the skill the executor was last asked to run (HOLD keeps it)"""
+        self.blocked_holds_replaced = 0
+        """HOLDs sent as stay because they would have kept a skill the mode blocks"""
         self._time: float | None = None
         self._forced = cfg.forced_mode
 
@@ -281,11 +293,19 @@ class BrainCore:
         chosen = SkillId.parse(action)
         usable = mask_uninstalled(chosen, self.installed)
         gated: GateResult = self.gate.apply(self.mode, usable)
+        skill = gated.skill
+        if (skill is SkillId.HOLD and self.mode is not None
+                and skill_status(self.mode, self.running) is SkillStatus.BLOCKED):
+            # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
+            skill = SkillId.STAY
+            self.blocked_holds_replaced += 1
+        if skill is not SkillId.HOLD:
+            self.running = skill
         goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target)
         mode_name = self.mode.value if self.mode is not None else "none"
-        self.dispatches[(mode_name, gated.skill.skill_name)] += 1
+        self.dispatches[(mode_name, skill.skill_name)] += 1
         return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
-                        skill=gated.skill, outcome=gated.outcome, goal=goal,
+                        skill=skill, outcome=gated.outcome, goal=goal,
                         observation=observation, not_installed=usable != chosen)
 
     def decide(self, inputs: ObservationInputs, now: float) -> Decision:

@@ -423,6 +423,28 @@ def test_brain_core_never_dispatches_walk_in_resting_or_grooming():
     assert sum(core.gate.counts.values()) == 800
 
 
+def test_hold_never_keeps_a_skill_the_new_mode_blocks():
+    """A walk dispatched in PLAYING is not kept by HOLD once the mode is RESTING."""
+
+    class Scripted:
+        name = "scripted"
+
+        def __init__(self) -> None:
+            self.actions = iter([SkillId.WALK, SkillId.HOLD, SkillId.HOLD])
+
+        def act(self, obs: np.ndarray) -> int:
+            return int(next(self.actions))
+
+    core = BrainCore(BrainConfig(seed=0, forced_mode=Mode.PLAYING), policy=Scripted())
+    inputs = ObservationInputs(base_at(), 1.0, None)
+    assert core.decide(inputs, 0.0).skill is SkillId.WALK
+    core.set_forced_mode(Mode.RESTING, 3.0)
+    d = core.decide(inputs, 3.0)
+    assert d.mode is Mode.RESTING and d.skill is SkillId.STAY
+    assert core.blocked_holds_replaced == 1
+    assert core.decide(inputs, 6.0).skill is SkillId.HOLD  # stay is allowed: HOLD keeps it
+
+
 def test_attractor_off_exposes_every_skill_and_publishes_no_mode():
     core = BrainCore(BrainConfig(seed=1, attractor_enabled=False))
     inputs = ObservationInputs(base_at(), 1.0, None)
