@@ -1,8 +1,10 @@
-"""A child process whose output is kept for failure reports and log counts, stopped the way
-a ROS node expects (SIGINT first, then SIGTERM, then SIGKILL). No rclpy import.
+"""Child processes of tests and scripts: one whose output is kept for failure reports and
+log counts (``ChildProcess``), and stopping any, the way a ROS node expects (SIGINT first,
+then SIGTERM, then SIGKILL: ``stop_processes``). No rclpy import.
 
-Used by the node-level tests (``tests/helpers.SimProcess``, the driver conformance harness)
-and by scripts that start nodes themselves (``scripts/eval_goal_following.py``).
+Used by the node-level tests (``tests/helpers.SimProcess``, the driver conformance harness,
+the run_all tests) and by the scripts that start nodes themselves (eval_goal_following,
+bench_*, measure_rollout).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 #: Seconds given to SIGINT, SIGTERM and SIGKILL in turn by ``ChildProcess.stop``.
@@ -69,27 +71,43 @@ class ChildProcess:
 
     def signal(self, sig: int) -> None:
         """Send ``sig`` to the process (to its group with ``own_group``), if it is there."""
-        try:
-            if self.own_group:
-                os.killpg(self.proc.pid, sig)
-            elif self.proc.poll() is None:
-                self.proc.send_signal(sig)
-        except ProcessLookupError:
-            pass
+        _send(self.proc, sig, self.own_group)
 
     def stop(self, grace: Sequence[float] = STOP_GRACE) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL, each given its ``grace`` seconds; then the log
-        is closed. The exit status."""
-        for sig, wait in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), grace,
-                             strict=True):
-            if self.proc.poll() is not None:
-                break
-            self.signal(sig)
-            try:
-                self.proc.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
+        """``stop_processes`` on this one, then the log is closed. The exit status."""
+        stop_processes([self.proc], grace, whole_group=self.own_group)
         if self.own_group:
             self.signal(signal.SIGKILL)  # anything it left behind in its group
         self.log.close()
         return self.proc.returncode
+
+
+def _send(proc: subprocess.Popen, sig: int, whole_group: bool) -> None:
+    try:
+        if whole_group:
+            os.killpg(proc.pid, sig)
+        elif proc.poll() is None:
+            proc.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def stop_processes(procs: Iterable[subprocess.Popen], grace: Sequence[float] = STOP_GRACE,
+                   whole_group: bool = False) -> None:
+    """Stop ``procs`` together: SIGINT to every one still running (to its whole process
+    group with ``whole_group``: one started with ``start_new_session`` that runs others), up
+    to ``grace[0]`` s for them all to exit, then SIGTERM and ``grace[1]`` s, then SIGKILL
+    and ``grace[2]`` s, each only to those still running."""
+    procs = list(procs)
+    for sig, wait in zip((signal.SIGINT, signal.SIGTERM, signal.SIGKILL), grace, strict=True):
+        running = [p for p in procs if p.poll() is None]
+        if not running:
+            return
+        for proc in running:
+            _send(proc, sig, whole_group)
+        deadline = time.monotonic() + wait
+        for proc in running:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass

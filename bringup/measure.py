@@ -1,7 +1,7 @@
 """What the measurement scripts (scripts/bench_*.py, scripts/measure_rollout.py) share: a
-private ROS domain for the graph they start, stopping it, a process's CPU time and peak
-memory from /proc, percentile summaries, the machine record written next to the numbers,
-the result table and the JSON file. No rclpy import.
+private ROS domain for the graph they start (``bringup.child.stop_processes`` stops it), a
+process's CPU time and peak memory from /proc, percentile summaries, the machine record
+written next to the numbers, the result table and the JSON file. No rclpy import.
 """
 
 from __future__ import annotations
@@ -10,9 +10,7 @@ import json
 import os
 import pathlib
 import platform
-import signal
-import subprocess
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -29,26 +27,6 @@ def use_private_ros_domain(base: int, span: int) -> str:
     os.environ.setdefault("ROS_DOMAIN_ID", str(base + os.getpid() % span))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return os.environ["ROS_DOMAIN_ID"]
-
-
-def stop_processes(procs: Iterable[subprocess.Popen], timeout: float,
-                   whole_group: bool = False) -> None:
-    """SIGINT every process still running (all first, so they shut down together), wait up
-    to ``timeout`` s for each, then SIGKILL it (its whole process group if ``whole_group``:
-    for a process started with ``start_new_session`` that supervises others)."""
-    procs = list(procs)
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-    for proc in procs:
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            if whole_group:
-                os.killpg(proc.pid, signal.SIGKILL)
-            else:
-                proc.kill()
-            proc.wait()
 
 
 # --------------------------------------------------------------------------- /proc

@@ -37,6 +37,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import measure  # noqa: E402
+from bringup.child import stop_processes  # noqa: E402
 
 CONTROL_PERIOD_NS = 20_000_000
 #: how each supervised process is recognised from its command line
@@ -174,7 +175,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         restarted = sorted(set(NODE_MARKERS) - set(node_pids(proc.pid)) | {
             n for n, p in node_pids(proc.pid).items() if pids.get(n) != p})
     finally:
-        measure.stop_processes([proc], timeout=30, whole_group=True)
+        stop_processes([proc], grace=(30.0, 3.0, 3.0), whole_group=True)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)

@@ -32,6 +32,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import measure  # noqa: E402
+from bringup.child import stop_processes  # noqa: E402
 from petcat_msgs_py import robot  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
@@ -166,7 +167,7 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        measure.stop_processes([sim], timeout=5)
+        stop_processes([sim])
     last = reports[-1] if reports else {}
     return {
         "state_rate_hz": state_rate_hz,

@@ -41,6 +41,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import measure  # noqa: E402
+from bringup.child import stop_processes  # noqa: E402
 
 TICK_NS = 20_000_000
 
@@ -179,7 +180,7 @@ def run(args: Args) -> dict[str, object]:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        measure.stop_processes([skills, sim], timeout=5)
+        stop_processes([skills, sim])
 
     pub_pub, pub_rx, unmatched = match_commands(tick_states, commands)
     inside = {k: [float(r[k]) for r in window_reports if k in r]

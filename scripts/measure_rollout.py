@@ -27,6 +27,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import measure, rollout_report  # noqa: E402
+from bringup.child import stop_processes  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -97,7 +98,7 @@ def run_graph(args: argparse.Namespace, mcap: pathlib.Path) -> dict[str, object]
     finally:
         wall = time.monotonic() - started
         # SIGINT: run_all stops its nodes and the recorder
-        measure.stop_processes([proc], timeout=30, whole_group=True)
+        stop_processes([proc], grace=(30.0, 3.0, 3.0), whole_group=True)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=context)

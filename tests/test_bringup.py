@@ -19,9 +19,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from helpers import REPO  # noqa: E402
+
+from bringup.child import stop_processes  # noqa: E402
 from petcat_msgs_py import qos, topics  # noqa: E402
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+#: Seconds run_all gets after SIGINT (it stops its nodes first), then SIGTERM, SIGKILL.
+RUN_ALL_GRACE = (10.0, 3.0, 3.0)
 RUN_ALL = [sys.executable, str(REPO / "bringup" / "run_all.py")]
 #: Contract topics the graph publishes by itself (/cmd_vel comes only from a user).
 GRAPH_TOPICS = [t.name for t in topics.CONTRACT if t.name != topics.CMD_VEL]
@@ -94,16 +98,6 @@ class ModeProbe:
         self.node.destroy_node()
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def _watch(proc: subprocess.Popen, probe: ModeProbe, timeout: float) -> set[int]:
     """Spin the probe until run_all exits; returns every process seen below it."""
     seen: set[int] = set()
@@ -128,7 +122,7 @@ def test_plain_run_exits_0_summarises_and_publishes_a_mode_within_5_s(ros_contex
         seen = _watch(proc, probe, timeout=90)
         output = proc.communicate(timeout=30)[0]
     finally:
-        _stop(proc)
+        stop_processes([proc], RUN_ALL_GRACE)
         probe.close()
     assert proc.returncode == 0, output
     assert "== petcat run summary ==" in output and "real-time factor" in output, output
@@ -155,7 +149,7 @@ def test_recorded_and_filmed_run(ros_context, tmp_path) -> None:
         seen = _watch(proc, probe, timeout=120)
         code = proc.wait(timeout=30)
     finally:
-        _stop(proc)
+        stop_processes([proc], RUN_ALL_GRACE)
         probe.close()
     text = out.read_text()
     assert code == 0, text
@@ -221,7 +215,7 @@ def test_sigint_stops_everything_within_3_s(ros_context) -> None:
         proc.wait(timeout=10)
         stopped_s = time.monotonic() - sent
     finally:
-        _stop(proc)
+        stop_processes([proc], RUN_ALL_GRACE)
         probe.close()
     output = proc.stdout.read()
     assert proc.returncode == 0, output

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 import sys
 import time
 
 import helpers  # noqa: F401  (puts the repository on sys.path for bringup)
 
-from bringup.child import ChildProcess, ros_node_command
+from bringup.child import ChildProcess, ros_node_command, stop_processes
 
 PY = sys.executable
 
@@ -62,3 +63,24 @@ def test_own_group_stop_reaps_what_the_child_left_behind():
 def test_ros_node_command():
     assert ros_node_command("petcat_sim", scene="flat", seed=3) == [
         PY, "-m", "petcat_sim", "--ros-args", "-p", "scene:=flat", "-p", "seed:=3"]
+
+
+def test_stop_processes_stops_them_together_and_escalates_past_an_ignored_sigint():
+    polite = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    stubborn = subprocess.Popen(
+        [sys.executable, "-c", "import signal, sys, time; signal.signal(signal.SIGINT, "
+         "signal.SIG_IGN); print('ready', flush=True); time.sleep(30)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert stubborn.stdout.readline().strip() == "ready"
+        t0 = time.monotonic()
+        stop_processes([polite, stubborn], grace=(1.0, 1.0, 3.0))
+        assert time.monotonic() - t0 < 4.0  # one grace for both, not one each
+        assert polite.returncode != 0 and polite.returncode != -9  # KeyboardInterrupt
+        assert stubborn.returncode == -signal.SIGTERM  # SIGTERM after the SIGINT grace
+    finally:
+        for proc in (polite, stubborn):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        stubborn.stdout.close()

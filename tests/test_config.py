@@ -17,6 +17,7 @@ import yaml
 from helpers import REPO
 
 from bringup import node_config
+from bringup.child import stop_processes
 from bringup.node_config import DEFAULT_PATH, NODE_TABLES, RUN_ALL_FLAGS, render_default
 from petcat_brain.params import BrainParams
 from petcat_msgs_py.params import ConfigError
@@ -220,13 +221,7 @@ def test_config_overrides_reach_the_running_nodes(tmp_path, ros_context):
     finally:
         executor.shutdown()
         node.destroy_node()
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_processes([proc], grace=(10.0, 3.0, 3.0))
         for pid in _pids_with(str(config)):  # only the nodes this run started
             os.kill(pid, signal.SIGKILL)
         log.seek(0)

@@ -38,27 +38,6 @@ def test_peak_rss_of_a_finished_process_is_none():
     assert measure.peak_rss_mib(proc.pid) is None
 
 
-def test_stop_processes_interrupts_then_kills_what_ignores_sigint():
-    polite = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
-    stubborn = subprocess.Popen(
-        [sys.executable, "-c", "import signal, sys, time; signal.signal(signal.SIGINT, "
-         "signal.SIG_IGN); print('ready', flush=True); time.sleep(30)"],
-        stdout=subprocess.PIPE, text=True)
-    try:
-        assert stubborn.stdout.readline().strip() == "ready"
-        t0 = time.monotonic()
-        measure.stop_processes([polite, stubborn], timeout=1.0)
-        assert time.monotonic() - t0 < 10.0
-        assert polite.returncode != 0 and polite.returncode != -9  # KeyboardInterrupt
-        assert stubborn.returncode == -9  # SIGKILL after the timeout
-    finally:
-        for proc in (polite, stubborn):
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        stubborn.stdout.close()
-
-
 def test_private_ros_domain_keeps_one_that_is_set(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", "77")
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE", raising=False)
