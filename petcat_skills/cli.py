@@ -1,7 +1,7 @@
 """Command lines of the training, evaluation and tuning scripts from a dataclass of arguments
 (CleanRL style): every field is a ``--flag`` (``run_dir`` -> ``--run-dir``), a bool field a
 ``--flag`` / ``--no-flag`` pair, and its help is the field's trailing ``# comment`` or the
-string under it.
+string under it. ``field(default=..., metadata={"choices": (...)})`` limits a flag's values.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ def given_flags(cls: type, argv: list[str] | None = None, description: str | Non
                 ) -> tuple[dict[str, Any], argparse.ArgumentParser]:
     """The fields of dataclass ``cls`` set on the command line ``argv`` (default
     ``sys.argv[1:]``), by field name, and the parser (for ``parser.error``)."""
-    parser = argparse.ArgumentParser(description=description)
+    parser = argparse.ArgumentParser(description=description,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     docs = field_help(cls)
     for f in dataclasses.fields(cls):
         flag = f"--{f.name.replace('_', '-')}"
@@ -65,7 +66,8 @@ def given_flags(cls: type, argv: list[str] | None = None, description: str | Non
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=help_text)
         else:
-            parser.add_argument(flag, type=kind, default=None, help=help_text)
+            parser.add_argument(flag, type=kind, default=None, help=help_text,
+                                choices=f.metadata.get("choices"))
     given = {k: v for k, v in vars(parser.parse_args(argv)).items() if v is not None}
     return given, parser
 

@@ -19,7 +19,6 @@ The machine is shared: the load average is recorded next to the numbers.
 
 from __future__ import annotations
 
-import argparse
 import os
 import pathlib
 import statistics
@@ -36,6 +35,7 @@ from bringup.child import stop_processes  # noqa: E402
 from petcat_msgs_py import robot  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 
 HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
 
@@ -51,16 +51,7 @@ class Args:
 
 
 def parse_args() -> Args:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    d = Args()
-    p.add_argument("--core-seconds", type=float, default=d.core_seconds)
-    p.add_argument("--repeats", type=int, default=d.repeats)
-    p.add_argument("--node-seconds", type=float, default=d.node_seconds)
-    p.add_argument("--state-rate-hz", type=float, default=d.state_rate_hz)
-    p.add_argument("--out", default=d.out)
-    p.add_argument("--skip-node", action="store_true")
-    return Args(**vars(p.parse_args()))
+    return parse_dataclass_args(Args, description=__doc__)
 
 
 # --------------------------------------------------------------------------- part 1

@@ -27,13 +27,12 @@ machine is shared: the load average is recorded next to the numbers.
 
 from __future__ import annotations
 
-import argparse
 import os
 import pathlib
 import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -42,6 +41,7 @@ sys.path.insert(0, str(REPO))
 
 from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
+from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 
 TICK_NS = 20_000_000
 
@@ -50,21 +50,14 @@ TICK_NS = 20_000_000
 class Args:
     seconds: float = 20.0  # wall seconds measured (after the warm-up)
     warmup: float = 3.0  # wall seconds between the first command and the measurement
-    scene: str = "living_room"  # sim scene
-    use_sim_time: bool = True  # executor follows /clock (as run_all starts it)
+    scene: str = field(default="living_room", metadata={"choices": ("living_room", "flat")})
+    """sim scene"""
+    sim_time: bool = True  # executor follows /clock (use_sim_time, as run_all starts it)
     out: str = "runs/bench_skills_latency.json"  # JSON results
 
 
 def parse_args() -> Args:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    d = Args()
-    p.add_argument("--seconds", type=float, default=d.seconds)
-    p.add_argument("--warmup", type=float, default=d.warmup)
-    p.add_argument("--scene", choices=("living_room", "flat"), default=d.scene)
-    p.add_argument("--no-sim-time", dest="use_sim_time", action="store_false")
-    p.add_argument("--out", default=d.out)
-    return Args(**vars(p.parse_args()))
+    return parse_dataclass_args(Args, description=__doc__)
 
 
 def match_commands(states: list[tuple[int, int]], commands: list[tuple[int, int]]
@@ -103,7 +96,7 @@ def run(args: Args) -> dict[str, object]:
          "-p", f"scene:={args.scene}"],
         cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     executor_cmd = [sys.executable, "-m", "petcat_skills", "--ros-args"]  # clock_mode auto
-    if args.use_sim_time:
+    if args.sim_time:
         executor_cmd += ["-p", "use_sim_time:=true"]
     skills = subprocess.Popen(executor_cmd, cwd=REPO, stdout=subprocess.DEVNULL,
                               stderr=subprocess.STDOUT)

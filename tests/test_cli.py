@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pytest
 
@@ -19,6 +19,7 @@ class Args:
     rate: float = 3e-4  # learning rate
     resume: bool = False  # continue from the checkpoint
     install: bool = True
+    scene: str = field(default="flat", metadata={"choices": ("flat", "living_room")})
 
 
 def test_help_is_the_trailing_comment_or_the_string_under_the_field():
@@ -47,6 +48,8 @@ def test_help_text_shows_docs_and_defaults(capsys):
 
 
 def test_a_bad_value_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as err:
-        parse_dataclass_args(Args, ["--steps", "ten"])
-    assert err.value.code == 2 and "--steps" in capsys.readouterr().err
+    for bad in (["--steps", "ten"], ["--scene", "moon"]):
+        with pytest.raises(SystemExit) as err:
+            parse_dataclass_args(Args, bad)
+        assert err.value.code == 2 and bad[0] in capsys.readouterr().err
+    assert parse_dataclass_args(Args, ["--scene", "living_room"]).scene == "living_room"
