@@ -10,6 +10,7 @@ import json
 import os
 import pathlib
 import platform
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -77,6 +78,14 @@ def machine_record() -> dict[str, object]:
     (the machine is shared: the numbers are read next to the load)."""
     return {"cpus": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(), "load_average_before": os.getloadavg()}
+
+
+def results_header(args: dict[str, object]) -> dict[str, object]:
+    """The start of a results file: the machine record, the command as run (script path
+    relative to the repository) and the parsed ``args``."""
+    return {"machine": machine_record(),
+            "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
+            "args": args}
 
 
 def load_line(machine: dict[str, object]) -> str:

@@ -179,11 +179,7 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
 
 def main() -> int:
     args = parse_args()
-    results: dict[str, object] = {
-        "machine": measure.machine_record(),
-        "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
-        "args": asdict(args),
-    }
+    results = measure.results_header(asdict(args))
     # Part 1 runs on one thread (MuJoCo steps single-threaded). Not pinned to a CPU: on a
     # shared machine a pin forbids the scheduler to move us off a core another job is using.
     results["core"] = [bench_core(s, args.core_seconds, args.repeats)

@@ -199,11 +199,7 @@ def run(args: Args) -> dict[str, object]:
 
 def main() -> int:
     args = parse_args()
-    results: dict[str, object] = {
-        "machine": measure.machine_record(),
-        "command": " ".join([os.path.relpath(sys.argv[0], REPO), *sys.argv[1:]]),
-        "args": asdict(args),
-    }
+    results = measure.results_header(asdict(args))
     r = run(args)
     results["result"] = r
     results["machine"]["load_average_after"] = os.getloadavg()
