@@ -187,7 +187,7 @@ class BrainCore:
         self.running = SkillId.STAY
         """the skill the executor was last asked to run (HOLD keeps it)"""
         self.blocked_holds_replaced = 0
-        """HOLDs sent as stay because they would have kept a skill the mode blocks"""
+        """times stay was sent because the running skill is blocked in the mode"""
         self._time: float | None = None
         self._forced = cfg.forced_mode
 
@@ -294,11 +294,9 @@ class BrainCore:
         usable = mask_uninstalled(chosen, self.installed)
         gated: GateResult = self.gate.apply(self.mode, usable)
         skill = gated.skill
-        if (skill is SkillId.HOLD and self.mode is not None
-                and skill_status(self.mode, self.running) is SkillStatus.BLOCKED):
+        if skill is SkillId.HOLD:
             # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
-            skill = SkillId.STAY
-            self.blocked_holds_replaced += 1
+            skill = self.stop_blocked() or SkillId.HOLD
         if skill is not SkillId.HOLD:
             self.running = skill
         goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target)
@@ -307,6 +305,16 @@ class BrainCore:
         return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
                         skill=skill, outcome=gated.outcome, goal=goal,
                         observation=observation, not_installed=usable != chosen)
+
+    def stop_blocked(self) -> SkillId | None:
+        """STAY when the current mode hard-blocks the running skill (the mode changed while
+        it ran), else None. Callers send it at once at a mode change, not at the next
+        decision: a get_up in between would otherwise return to the blocked walk."""
+        if self.mode is None or skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
+            return None
+        self.running = SkillId.STAY
+        self.blocked_holds_replaced += 1
+        return SkillId.STAY
 
     def decide(self, inputs: ObservationInputs, now: float) -> Decision:
         obs = self.observe(inputs, now)

@@ -348,6 +348,9 @@ class BrainEnv(gym.Env):
         if self.core.mode is not None and self.executor is not None \
                 and self.executor.mode != self.core.mode:
             self.executor.set_mode(self.core.mode)
+            stop = self.core.stop_blocked()
+            if stop is not None:
+                self.executor.request_skill(stop)
 
     def _observe(self) -> np.ndarray:
         ball = self.physics.ball_position() if self.physics.has_ball else None

@@ -265,6 +265,10 @@ class BrainNode(Node):
             self.counts["mode_changes"] += 1
             self.get_logger().info(f"mode {change.previous.value if change.previous else '-'}"
                                    f" -> {change.mode.value} ({change.reason})")
+        stop = self.core.stop_blocked() if changes else None
+        if stop is not None:  # e.g. walking when RESTING begins: stay now, not next decision
+            self._pub_skill.publish(codec.encode_skill(stop))
+            self.counts["blocked_skill_stopped"] += 1
 
     def _on_mood_timer(self) -> None:
         self._advance()
