@@ -318,6 +318,11 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
                 f"(tensors only) as training left them; every evaluation episode of "
                 f"{BRAIN_MODEL} starts its curiosity model here",
     }, models_dir=models_dir)
+    manifest.record("brain_learning_curve.png", {
+        "command": common["command"],
+        "kind": f"learning curve (PNG) of the {BRAIN_MODEL} training run (copied from "
+                "the run directory's learning_curve.png)",
+    }, models_dir=models_dir)
     print(f"installed {models_dir / BRAIN_MODEL} and {models_dir / ICM_MODEL}", flush=True)
 
 

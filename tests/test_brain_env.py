@@ -276,6 +276,7 @@ def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
     assert entry["env_steps"] == 128 and entry["train_wall_s"] > 0
     assert "mean_episode_reward" in entry["eval"]["trained"]
     assert entry["trained_with_skills"] == ["hold", "lie_belly", "stay"]
+    manifest.verified_path("brain_learning_curve.png", models)  # the curve is listed too
     policy, warning = load_policy("trained", models_dir=models)
     assert warning is None and policy.act(np.zeros(OBS_DIM, np.float32)) in range(5)
 
