@@ -453,6 +453,9 @@ def window_metrics(before: dict, after: dict, probe: Probe,
         "executor_modes": delta(skills, "modes"),
         "executor_stale_episodes": delta(skills, "stale_episodes"),
         "brain_decisions": delta(brain, "decisions"),
+        # Skill messages the brain sent: its decisions, and a stay when a mode change blocks
+        # the running skill.
+        "brain_skill_messages": delta(brain, "decisions") + delta(brain, "blocked_skill_stopped"),
         "brain_waiting_for_odom": delta(brain, "waiting_for_odom"),
         "brain_mode_changes": delta(brain, "mode_changes"),
         "brain_entity_updates": delta(brain, "entity_updates"),
@@ -476,8 +479,9 @@ def behaviour_checks(fuzzed: dict[str, float], clock: str) -> list[dict[str, obj
                        m["sim_commands_accepted"], m["executor_commands_published"] + 3,
                        m["sim_commands_accepted"] <= m["executor_commands_published"] + 3))
     checks += [
-        ("executor skill requests = brain decisions (+-2)", m["executor_skill_requests"],
-         m["brain_decisions"], abs(m["executor_skill_requests"] - m["brain_decisions"]) <= 2),
+        ("executor skill requests = brain skill messages (+-2)", m["executor_skill_requests"],
+         m["brain_skill_messages"],
+         abs(m["executor_skill_requests"] - m["brain_skill_messages"]) <= 2),
         ("executor goals = brain decisions (+-2)", m["executor_goals"], m["brain_decisions"],
          abs(m["executor_goals"] - m["brain_decisions"]) <= 2),
         ("executor /cmd_vel accepted = 0", m["executor_cmd_vel"], 0.0,
