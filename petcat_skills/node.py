@@ -54,6 +54,7 @@ from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String, UInt8
@@ -241,7 +242,12 @@ class SkillExecutorNode(Node):
         self._subscribe(UInt8, topics.SKILL, qos.DECISION, self._on_skill)
         self._subscribe(PointStamped, topics.GOAL, qos.DECISION, self._on_goal)
         self._subscribe(Twist, topics.CMD_VEL, qos.DEFAULT, self._on_cmd_vel)
-        self._subscribe(String, topics.MODE, qos.LATCHED, self._on_mode)
+        # Latched (the current mode on joining) but deeper than the publisher's depth 1: a
+        # burst of bad messages must not push the brain's next mode out unread (fuzzing at
+        # 20 Hz dropped 14 of 57 real mode changes with depth 1).
+        self._subscribe(String, topics.MODE, QoSProfile(
+            history=qos.LATCHED.history, depth=10, reliability=qos.LATCHED.reliability,
+            durability=qos.LATCHED.durability), self._on_mode)
         self.create_service(Trigger, "~/get_up", self._on_get_up)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(c.control_period, self._on_watchdog, clock=steady)
