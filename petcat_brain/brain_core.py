@@ -12,6 +12,7 @@ check time in turn (exact OU steps), runs the check there, and then on to ``now`
 
 from __future__ import annotations
 
+import io
 import logging
 import pathlib
 import threading
@@ -72,8 +73,11 @@ class SB3Policy:
     """A trained Stable-Baselines3 PPO brain, loaded only after its sha256 is verified."""
 
     def __init__(self, path: pathlib.Path, seed: int = 0, deterministic: bool = False,
-                 background: bool = False) -> None:
+                 background: bool = False, data: bytes | None = None) -> None:
+        """``data``: the file's verified bytes (``manifest.verified_bytes``), loaded instead
+        of reading ``path`` again."""
         self.deterministic = deterministic
+        self._data = data
         self.name = f"PPO {path.name}"
         self.model = None
         self._error: BaseException | None = None
@@ -90,7 +94,8 @@ class SB3Policy:
             from stable_baselines3 import PPO
 
             torch.manual_seed(seed)
-            self.model = PPO.load(str(path), device="cpu")
+            source = str(path) if self._data is None else io.BytesIO(self._data)
+            self.model = PPO.load(source, device="cpu")
         except BaseException as exc:  # surfaced by act(), in the caller's thread
             self._error = exc
 
@@ -115,7 +120,7 @@ def load_policy(kind: str = "auto", seed: int = 0,
     if kind == "random":
         return RandomPolicy(seed), None
     try:
-        path = manifest.verified_path(BRAIN_MODEL, models_dir)
+        data = manifest.verified_bytes(BRAIN_MODEL, models_dir)
     except manifest.ModelIntegrityError as exc:
         if kind == "trained":
             raise
@@ -123,7 +128,7 @@ def load_policy(kind: str = "auto", seed: int = 0,
             f"no verified trained brain ({exc}); deciding with a UNIFORM-RANDOM policy "
             f"through the same masks. Train one with `{TRAIN_COMMAND}`."
         )
-    return SB3Policy(path, seed=seed, background=background), None
+    return SB3Policy(models_dir / BRAIN_MODEL, seed=seed, background=background, data=data), None
 
 
 # --------------------------------------------------------------------------- core

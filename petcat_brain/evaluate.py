@@ -10,6 +10,7 @@ predicts best).
 
 from __future__ import annotations
 
+import io
 import pathlib
 from dataclasses import dataclass, replace
 
@@ -120,8 +121,8 @@ def save_icm(state: dict, path: pathlib.Path) -> None:
 
 def load_icm(models_dir: pathlib.Path = manifest.MODELS_DIR) -> dict:
     """The committed curiosity model, sha256-checked (weights only, no code is unpickled)."""
-    path = manifest.verified_path(ICM_MODEL, models_dir)
-    return torch.load(path, map_location="cpu", weights_only=True)
+    data = manifest.verified_bytes(ICM_MODEL, models_dir)  # loaded as checked
+    return torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
 
 
 def trained_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozenset[SkillId] | None:

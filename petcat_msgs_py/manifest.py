@@ -44,7 +44,26 @@ def read_manifest(models_dir: pathlib.Path = MODELS_DIR) -> dict[str, Any]:
 
 
 def verified_path(name: str, models_dir: pathlib.Path = MODELS_DIR) -> pathlib.Path:
-    """Path of ``models/<name>`` after checking it against the manifest, or raise."""
+    """Path of ``models/<name>`` after checking it against the manifest, or raise. To load
+    the file, use ``verified_bytes``: the bytes it checks are the bytes you load."""
+    _check(name, models_dir, None)
+    return models_dir / name
+
+
+def verified_bytes(name: str, models_dir: pathlib.Path = MODELS_DIR) -> bytes:
+    """The contents of ``models/<name>``, read once and checked against the manifest (so a
+    file swapped between the check and the load is never loaded), or raise."""
+    path = models_dir / name
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        _check(name, models_dir, None)  # raises: missing (or unlisted)
+        raise ModelIntegrityError(f"model file {path} vanished while it was read") from None
+    _check(name, models_dir, data)
+    return data
+
+
+def _check(name: str, models_dir: pathlib.Path, data: bytes | None) -> None:
     entry = read_manifest(models_dir)["models"].get(name)
     path = models_dir / name
     rebuild = (entry or {}).get("command", f"see README 'Retraining' for {name}")
@@ -55,14 +74,13 @@ def verified_path(name: str, models_dir: pathlib.Path = MODELS_DIR) -> pathlib.P
             f"model file {path} is not listed in {models_dir / MANIFEST_NAME}; refusing to load "
             "an unrecorded artifact (retrain it with its training script, which records it)"
         )
-    actual = sha256_of(path)
+    actual = sha256_of(path) if data is None else hashlib.sha256(data).hexdigest()
     if actual != entry.get("sha256"):
         raise ModelIntegrityError(
             f"model file {path} has sha256 {actual[:12]}..., the manifest records "
             f"{str(entry.get('sha256'))[:12]}...: the file is tampered or truncated. Restore it "
             f"with `git checkout -- models/{name}` or rebuild it with: {rebuild}"
         )
-    return path
 
 
 def record(

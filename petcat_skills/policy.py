@@ -192,11 +192,19 @@ class LoadedPolicy:
 
 def load_policy_file(path: pathlib.Path) -> LoadedPolicy:
     """Load a TorchScript policy and validate its metadata (no manifest check)."""
+    try:
+        data = pathlib.Path(path).read_bytes()
+    except OSError as exc:
+        raise PolicyFormatError(f"{path}: not a loadable TorchScript policy ({exc})") from None
+    return load_policy_bytes(data, str(path))
+
+
+def load_policy_bytes(data: bytes, path: str) -> LoadedPolicy:
+    """A TorchScript policy from its file's bytes (``path`` names it in errors)."""
     import torch
 
     extra = {METADATA_FILE: ""}
     try:
-        data = pathlib.Path(path).read_bytes()
         module = torch.jit.load(io.BytesIO(data), map_location="cpu", _extra_files=extra)
     except (OSError, RuntimeError) as exc:
         raise PolicyFormatError(f"{path}: not a loadable TorchScript policy ({exc})") from None
@@ -210,4 +218,5 @@ def load_policy_file(path: pathlib.Path) -> LoadedPolicy:
 
 def load_policy(name: str, models_dir: pathlib.Path = manifest.MODELS_DIR) -> LoadedPolicy:
     """Load ``models/<name>`` after verifying its sha256 against models/MANIFEST.json."""
-    return load_policy_file(manifest.verified_path(name, models_dir))
+    # The bytes that were hashed are the bytes that are loaded.
+    return load_policy_bytes(manifest.verified_bytes(name, models_dir), str(models_dir / name))

@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     models_dir = pathlib.Path(args.models_dir)
     try:
-        model = manifest.verified_path(BRAIN_MODEL, models_dir)
+        model = manifest.verified_bytes(BRAIN_MODEL, models_dir)
         icm = load_icm(models_dir)
     except manifest.ModelIntegrityError as exc:
         print(f"eval_brain: {exc}", flush=True)
@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
                             skills=skills)
     t0 = time.perf_counter()
     results = evaluate({"uniform-random": RandomPolicy(args.seed),
-                        "trained": SB3Policy(model, seed=args.seed)}, seeds, config, icm,
+                        "trained": SB3Policy(models_dir / BRAIN_MODEL, seed=args.seed,
+                                              data=model)}, seeds, config, icm,
                        icm_learning=not args.frozen_icm)
     summary = summarize(results)
     print(format_table(summary))

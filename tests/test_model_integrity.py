@@ -130,6 +130,29 @@ def test_a_damaged_model_is_refused_before_it_is_opened(models_copy, openers, na
         assert f"git checkout -- models/{name}" in message
 
 
+@pytest.mark.parametrize("name", MODELS)
+def test_the_bytes_that_are_checked_are_the_bytes_that_are_loaded(models_copy, monkeypatch,
+                                                                    name):
+    """A file swapped for a tampered one right after its check is never loaded: the loaders
+    take the checked bytes from ``manifest.verified_bytes``, they do not read the file again."""
+    real_check = manifest._check
+    swapped: list[str] = []
+
+    def check_then_swap(model: str, models_dir: pathlib.Path, data: bytes | None) -> None:
+        real_check(model, models_dir, data)
+        if model == name:  # an attacker wins the race: the file changes after the check
+            _damage(models_dir, name, "truncated")
+            swapped.append(model)
+
+    monkeypatch.setattr(manifest, "_check", check_then_swap)
+    loaded = _load(name, models_copy)
+    if name == "brain.zip":
+        loaded.act(np.zeros(15, np.float32))  # the SB3 model loads in a thread: wait for it
+    assert swapped == [name]
+    assert len((models_copy / name).read_bytes()) < len(
+        (manifest.MODELS_DIR / name).read_bytes()), "the file on disk is the tampered one"
+
+
 def test_the_intact_copies_load(models_copy):
     """The control: the same loaders open the undamaged copies."""
     policy = _load("brain.zip", models_copy)
