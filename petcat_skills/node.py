@@ -18,8 +18,9 @@ Robot state in, one motor command per control tick out:
   frozen, not running open-loop, so a stale state is reported (ERROR) but no damping is
   sent: an unanswered extra command would advance the sim and leave two commands
   circulating for the rest of the run.
-- A realtime robot whose legs are folded under the trunk at the first state was let down by
-  its watchdog while no executor ran (e.g. a respawn after a crash): get_up runs first.
+- A realtime robot whose legs are folded under the trunk, or whose trunk is not upright, at
+  the first state was let down by its watchdog while no executor ran (e.g. a respawn after a
+  crash): get_up runs first.
 - ``clock_mode:=auto`` (default) decides from the first states before sending anything:
   a state that advances on its own is realtime, the same state republished is lockstep.
 
@@ -66,6 +67,7 @@ from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.ros_main import run_node
 from petcat_msgs_py.ros_params import declare_parameters
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
+from petcat_skills import fall
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore, is_folded
 from petcat_skills.params import NOMINAL_RATE_HZ, ExecutorConfig
 
@@ -349,12 +351,14 @@ class SkillExecutorNode(Node):
         self._assembler.settle(stamp)
         self._mark_fresh(now)
         self._tick_stamp = stamp
-        if self.core.stats.ticks == 0 and self.clock_mode == "realtime" and is_folded(state):
-            # A realtime robot without commands damps and sinks onto its belly: found so at
-            # start, the executor that held it died (or none ever did). Stand it up first.
+        if self.core.stats.ticks == 0 and self.clock_mode == "realtime" and (
+                is_folded(state) or not fall.is_upright(state)):
+            # A realtime robot without commands damps and sinks: onto its belly from a stance,
+            # often onto a hip, tilted, from mid-gait. Found so at start, the executor that held
+            # it died (or none ever did). Stand it up first.
             self.counts["collapsed_at_start"] += 1
             self.core.recover()
-            self.get_logger().info("legs folded under the trunk at start (the robot's "
+            self.get_logger().info("legs folded or trunk tilted at start (the robot's "
                                    "watchdog let it collapse): get_up first, then "
                                    f"{self.core.requested.skill_name}")
         self._tick(now)
