@@ -99,6 +99,10 @@ class SB3Policy:
         except BaseException as exc:  # surfaced by act(), in the caller's thread
             self._error = exc
 
+    def wait_loaded(self) -> None:
+        """Until the background load has finished (or failed: act() then says why)."""
+        self._loader.join()
+
     def act(self, obs: np.ndarray) -> int:
         self._loader.join()
         if self._error is not None:

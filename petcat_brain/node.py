@@ -240,6 +240,11 @@ class BrainNode(Node):
         return decision
 
     def _find_installed(self) -> None:
+        # After the policy's own background load: two threads importing torch at once can
+        # deadlock (a respawned brain once never decided again).
+        wait_loaded = getattr(self.core.policy, "wait_loaded", None)
+        if wait_loaded is not None:
+            wait_loaded()
         try:
             self._installed = installed_skills()
         except Exception:  # noqa: BLE001 - never without a mask: the scripted skills only
