@@ -93,7 +93,10 @@ class PhysicsCore:
     # ------------------------------------------------------------------ properties
     @property
     def time(self) -> float:
-        return float(self.data.time)
+        # MuJoCo adds the timestep to a float each step; after ~400 s of that sum a third of
+        # the 20 ms tick stamps came out 1 ns off the grid. Whole steps times dt are exact.
+        dt = self.model.opt.timestep
+        return round(float(self.data.time) / dt) * dt
 
     @property
     def has_ball(self) -> bool:

@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
 
     def on_state(data: bytes, info: dict) -> None:
         stamp = peek_stamp_ns(data)
-        if rec["on"] and stamp is not None and stamp % CONTROL_PERIOD_NS == 0:
+        if rec["on"] and stamp is not None and latency_bench.on_tick_grid(stamp):
             tick_states.append((stamp, info["source_timestamp"]))
 
     def on_command(_data: bytes, info: dict) -> None:

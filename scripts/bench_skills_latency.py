@@ -60,6 +60,13 @@ def parse_args() -> Args:
     return parse_dataclass_args(Args, description=__doc__)
 
 
+def on_tick_grid(stamp_ns: int, tolerance_ns: int = 1_000) -> bool:
+    """A state the executor ticks on: stamped at a whole multiple of 20 ms, to within
+    ``tolerance_ns`` (a driver's float clock can put it a nanosecond off)."""
+    offset = stamp_ns % TICK_NS
+    return min(offset, TICK_NS - offset) <= tolerance_ns
+
+
 def match_commands(states: list[tuple[int, int]], commands: list[tuple[int, int]]
                    ) -> tuple[np.ndarray, np.ndarray, int]:
     """states: (stamp ns, source ts) of tick states; commands: (source ts, received ts).
@@ -114,7 +121,7 @@ def run(args: Args) -> dict[str, object]:
         if not recording["on"]:
             return
         stamp = peek_stamp_ns(data)
-        if stamp is not None and stamp % TICK_NS == 0:
+        if stamp is not None and on_tick_grid(stamp):
             tick_states.append((stamp, info["source_timestamp"]))
         else:
             other_states["n"] += 1

@@ -126,3 +126,18 @@ def test_robot_holds_its_initial_pose_until_the_first_command(core) -> None:
     core.apply_command(_stand())
     core.step(30)  # 120 ms after the first command: the watchdog is armed now
     assert core.damping_engaged
+
+
+def test_state_stamps_stay_on_the_physics_step_grid_for_hours():
+    """MuJoCo's time is a float sum of timesteps; the stamps must not drift off the grid
+    (20 ms tick states 1 ns off were missed by the benchmarks after ~400 s)."""
+    from petcat_msgs_py import codec
+
+    core = PhysicsCore(scene="flat", seed=0)
+    drifted = 0.0
+    for _ in range(250_000):  # 1000 s of steps, summed the way mj_step sums them
+        drifted += core.model.opt.timestep
+    core.data.time = drifted
+    stamp = codec.stamp_to_msg(core.state().stamp)
+    ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+    assert ns % 4_000_000 == 0 and ns == 1000 * 1_000_000_000
