@@ -239,6 +239,14 @@ class BrainNode(Node):
             f"{np.round(decision.goal[:2], 2).tolist()}")
         return decision
 
+    def destroy_node(self) -> None:
+        # A start-up thread still importing torch when the interpreter exits aborts the
+        # process ("terminate called without an active exception"): let it finish first.
+        finder = self._installed_finder
+        if finder is not None:
+            finder.join(timeout=60.0)
+        super().destroy_node()
+
     def _find_installed(self) -> None:
         # After the policy's own background load: two threads importing torch at once can
         # deadlock (a respawned brain once never decided again).
