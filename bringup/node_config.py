@@ -42,6 +42,8 @@ RUN_ALL_FLAGS: dict[tuple[str, str], str] = {
     ("petcat_sim", "duration"): "--duration",
     ("petcat_sim", "wait_for_subscribers"): "--record/--video (counts the listeners)",
     ("brain", "seed"): "--seed",
+    ("petcat_sim", "realtime_priority"): "--realtime-priority",
+    ("skill_executor", "realtime_priority"): "--realtime-priority",
 }
 DEFAULT_PATH = pathlib.Path(__file__).resolve().parent / "config" / "default.yaml"
 LINE = 100
@@ -176,8 +178,10 @@ def render_default() -> str:
 
 # --------------------------------------------------------------------------- per-node scripts
 
-#: How long to look for a /clock publisher (discovery takes 0.1-0.9 s here).
-CLOCK_PROBE_S = 2.0
+#: How long to look for a /clock publisher: discovery takes 0.1-0.9 s on a quiet domain,
+#: but over 2 s right after other graphs on the same domain stopped (measured in the test
+#: suite: 2 of 3 runs of test_config + test_skills_node missed the sim's /clock with 2 s).
+CLOCK_PROBE_S = 5.0
 
 
 def clock_is_published(timeout: float = CLOCK_PROBE_S) -> bool:

@@ -28,8 +28,12 @@ from bringup import node_config  # noqa: E402
 from bringup.monitor import Monitor  # noqa: E402
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
 from petcat_msgs_py.params import ConfigError  # noqa: E402
+from petcat_msgs_py.realtime import MAX_PRIORITY  # noqa: E402
 
 DEFAULT_DOMAIN_ID = "42"
+#: SCHED_FIFO priority of the sim and the executor in realtime mode: on 2 shared cores it
+#: takes the executor's p99 period jitter from 6.9 to 1.7 ms (petcat_msgs_py.realtime).
+DEFAULT_REALTIME_PRIORITY = 80
 NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
 
 
@@ -56,10 +60,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="film the run (offscreen, shadows off) into this MP4")
     p.add_argument("--record", type=pathlib.Path, default=None,
                    help="record every contract topic into this MCAP file")
+    p.add_argument("--realtime-priority", type=int, default=DEFAULT_REALTIME_PRIORITY,
+                   metavar="N",
+                   help="SCHED_FIFO priority (1-98) of the sim and the skill executor with "
+                   f"--clock realtime (default {DEFAULT_REALTIME_PRIORITY}; 0 = normal "
+                   "scheduling; needs root or CAP_SYS_NICE, else they warn and run normally). "
+                   "Lockstep runs at normal priority")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     args = p.parse_args(argv)
     if args.duration < 0:
         p.error("--duration must be >= 0")
+    if not 0 <= args.realtime_priority <= MAX_PRIORITY:
+        p.error(f"--realtime-priority {args.realtime_priority}: must be 0 (normal scheduling) "
+                f"to {MAX_PRIORITY}")
     if args.config is not None:
         if not args.config.is_file():
             p.error(f"--config {args.config}: no such file")
@@ -90,20 +103,23 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     params = ["--params-file", str(args.config.resolve())] if args.config else []
     # A real robot driver (--no-sim) runs on wall time and publishes no /clock.
     sim_time = ["-p", f"use_sim_time:={'false' if args.no_sim else 'true'}"]
+    # Lockstep is a deterministic simulation, not a timing-critical loop: it stays normal.
+    realtime = args.clock == "realtime" or args.no_sim
+    priority = ["-p", f"realtime_priority:={args.realtime_priority if realtime else 0}"]
     specs = []
     if not args.no_sim:
         # Hold sim time until the skill executor and any recorder/camera have subscribed, so
         # they all see the run from its first state.
         listeners = 1 + bool(args.record) + bool(args.video)
         sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}",
-               "-p", f"wait_for_subscribers:={listeners}"]
+               "-p", f"wait_for_subscribers:={listeners}", *priority]
         if args.viewer:
             sim += ["-p", "viewer:=true"]
         specs.append(NodeSpec("sim", [py, "-m", "petcat_sim", "--ros-args", *params, *sim]))
     elif args.driver:
         specs.append(NodeSpec("driver", ["/bin/sh", "-c", args.driver]))
     specs.append(NodeSpec("skills", [py, "-m", "petcat_skills", "--ros-args", *params,
-                                     *sim_time]))
+                                     *sim_time, *priority]))
     if not args.no_brain:
         specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *params,
                                         *sim_time, "-p", f"seed:={args.seed}"]))

@@ -27,6 +27,7 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 
 from petcat_msgs_py.params import ConfigError, ParameterTable, ParamSpec
+from petcat_msgs_py.realtime import SchedulingResult
 
 T = TypeVar("T", bound=ParameterTable)
 
@@ -77,3 +78,12 @@ def declare_parameters(node: Node, table: type[T]) -> T:
             f"ignoring unknown parameters {unknown} (typo?); {node.get_name()} declares "
             f"{sorted(values)} (see {table.__module__}.{table.__qualname__})")
     return table.from_values(values)
+
+
+def log_scheduling(node: Node, result: SchedulingResult) -> SchedulingResult:
+    """Log what ``apply_realtime_priority`` did (a warning when it was refused)."""
+    if result.requested and not result.applied:
+        node.get_logger().warning(result.message)
+    elif result.requested:
+        node.get_logger().info(result.message)
+    return result

@@ -40,8 +40,9 @@ from petcat_msgs_py.diagnostics import build_diagnostic_array
 from petcat_msgs_py.entities import encode_entities
 from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.params import ConfigError
+from petcat_msgs_py.realtime import apply_realtime_priority
 from petcat_msgs_py.ros_main import run_node
-from petcat_msgs_py.ros_params import declare_parameters
+from petcat_msgs_py.ros_params import declare_parameters, log_scheduling
 from petcat_msgs_py.types import RobotState
 from petcat_sim import scene as scene_mod
 from petcat_sim.runner import SimConfig, SimRunner
@@ -150,6 +151,10 @@ class SimNode(Node):
         self.create_timer(1.0 / self.config.diagnostics_rate_hz, self.publish_diagnostics)
         if self.runner.lockstep:
             self.create_timer(0.05, self.runner.idle_tick)
+        # before the physics thread starts, so that it inherits the policy
+        self.scheduling = log_scheduling(
+            self, apply_realtime_priority(self.config.realtime_priority))
+
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._started_at: float | None = None
@@ -266,6 +271,7 @@ class SimNode(Node):
 
     def publish_diagnostics(self) -> None:
         level, message, values, rejections = self.runner.status()
+        values["scheduling"] = self.scheduling.summary
         msg = build_diagnostic_array(f"{NODE_NAME}: sim", float(values["sim_time"]), level,
                                      message, values, rejections, hardware_id=HARDWARE_ID)
         self._pub_diag.publish(msg)

@@ -39,6 +39,7 @@ from petcat_msgs_py import robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.params import ParameterTable, param
+from petcat_msgs_py.realtime import realtime_priority_param
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim.physics import PhysicsCore
 
@@ -73,6 +74,7 @@ class SimConfig(ParameterTable):
     play_target_rate_hz: float = param(
         20.0, "rate (sim time) of /petcat/play_target, the ball position in odom",
         low=1.0, high=1.0 / robot.PHYSICS_DT)
+    realtime_priority: int = realtime_priority_param()
     diagnostics_rate_hz: float = param(
         1.0, "rate (wall time) of /diagnostics", low=0.1, high=10.0)
     real_time_factor: float = param(

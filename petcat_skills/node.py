@@ -64,8 +64,9 @@ from std_srvs.srv import Trigger
 from petcat_msgs_py import codec, manifest, qos, robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.realtime import apply_realtime_priority
 from petcat_msgs_py.ros_main import run_node
-from petcat_msgs_py.ros_params import declare_parameters
+from petcat_msgs_py.ros_params import declare_parameters, log_scheduling
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_skills import fall
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore, is_folded
@@ -254,6 +255,8 @@ class SkillExecutorNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(c.control_period, self._on_watchdog, clock=steady)
         self.create_timer(1.0 / c.diagnostics_rate_hz, self.publish_diagnostics, clock=steady)
+
+        self.scheduling = log_scheduling(self, apply_realtime_priority(c.realtime_priority))
 
         speed = c.control_rate_hz / NOMINAL_RATE_HZ
         if abs(speed - 1.0) > 1e-9:
@@ -553,6 +556,7 @@ class SkillExecutorNode(Node):
             "clock_mode_active": self.clock_mode or "detecting",
             "control_rate_hz": self.config.control_rate_hz,
             "stale_timeout": self.config.stale_timeout,
+            "scheduling": self.scheduling.summary,
             **core.diagnostics(),
             "stale_state": self._stale,
             "state_age_ms": -1.0 if self._first_state_at is None else self.state_age(now) * 1e3,

@@ -13,6 +13,7 @@ from typing import ClassVar
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.params import ConfigError, ParameterTable, param
+from petcat_msgs_py.realtime import realtime_priority_param
 from petcat_msgs_py.types import SkillId
 
 #: realtime: tick on fresh state at control_rate_hz; lockstep: one tick per state message;
@@ -49,6 +50,7 @@ class ExecutorConfig(ParameterTable):
         choices=INITIAL_SKILLS)
     models_dir: str = param(
         "", "folder holding walk.pt / crouch.pt and MANIFEST.json; '' = the project's models/")
+    realtime_priority: int = realtime_priority_param()
     diagnostics_rate_hz: float = param(
         1.0, "rate (steady clock) of /diagnostics", low=0.1, high=10.0)
 

@@ -38,6 +38,8 @@ sys.path.insert(0, str(REPO))
 
 from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
+from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
+from petcat_msgs_py.realtime import apply_realtime_priority  # noqa: E402
 
 CONTROL_PERIOD_NS = 20_000_000
 #: how each supervised process is recognised from its command line
@@ -64,6 +66,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="wall seconds after the first mode before measuring")
     p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--realtime-priority", type=int, default=DEFAULT_REALTIME_PRIORITY,
+                   help="passed to run_all.py (SCHED_FIFO of sim and executor; 0 = normal "
+                   "scheduling, the before case). This listener takes it too, so that its "
+                   "receive times are those of a realtime subscriber such as the sim")
     p.add_argument("--out", type=pathlib.Path, default=REPO / "runs" / "bench_graph.json")
     return p.parse_args(argv)
 
@@ -103,6 +109,9 @@ def deviation_stats(times_ns: list[int]) -> dict[str, float]:
     dt = np.diff(np.asarray(times_ns, dtype=np.int64))
     stats = measure.percentiles(np.abs(dt - CONTROL_PERIOD_NS) * 1e-6)
     stats["mean_interval_ms"] = float(dt.mean() * 1e-6)
+    deviation = np.abs(dt - CONTROL_PERIOD_NS)
+    stats["over_2ms"] = int(np.sum(deviation > 2_000_000))
+    stats["over_10ms"] = int(np.sum(deviation > 10_000_000))
     return stats
 
 
@@ -118,7 +127,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
 
     domain = measure.use_private_ros_domain(20, 70)
     cmd = [sys.executable, str(REPO / "bringup" / "run_all.py"), "--clock", args.clock,
-           "--seed", str(args.seed), "--quiet"]
+           "--seed", str(args.seed), "--realtime-priority", str(args.realtime_priority),
+           "--quiet"]
     print(f"[bench] ROS_DOMAIN_ID={domain} $ {' '.join(cmd)}", flush=True)
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
@@ -152,6 +162,9 @@ def run(args: argparse.Namespace) -> dict[str, object]:
                              qos.LATCHED)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    listener = apply_realtime_priority(args.realtime_priority if args.clock == "realtime" else 0)
+    if listener.requested and not listener.applied:
+        print(f"[bench] listener: {listener.message}", flush=True)
 
     def spin_until(deadline: float, stop=lambda: False) -> None:
         while time.monotonic() < deadline and proc.poll() is None and not stop():
@@ -199,6 +212,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
         "pids": pids,
         "nodes_restarted_or_missing": restarted,
         "run_all_exit": proc.returncode,
+        "realtime_priority": args.realtime_priority if args.clock == "realtime" else 0,
+        "listener_scheduling": listener.summary,
     }
 
 
@@ -221,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
         ("command rate (Hz)", f"{r['command_rate_hz']:.1f}", "50"),
         ("jitter |dt-20ms| received, p50/p99/max ms", pct(r["jitter_received_ms"]), "p99 <= 2"),
         ("jitter |dt-20ms| published, p50/p99/max ms", pct(r["jitter_published_ms"]), ""),
+        ("periods off by > 2 ms / > 10 ms (published)",
+         f"{r['jitter_published_ms'].get('over_2ms', 0)} / "
+         f"{r['jitter_published_ms'].get('over_10ms', 0)} of {r['commands']}", ""),
         ("state pub -> cmd pub, p50/p99/max ms",
          pct(r["state_published_to_command_published_ms"]), "p99 <= 5"),
         ("state pub -> cmd received, p50/p99/max ms",
@@ -232,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     width = max(len(a) for a, _, _ in rows)
     print(f"\nbench_graph: {r['wall_seconds']:.0f} s wall, clock {args.clock}, "
           f"{measure.load_line(machine)}")
+    print(f"  sim + executor SCHED_FIFO priority {r['realtime_priority'] or 'off'}; "
+          f"listener {r['listener_scheduling']}")
     for name, value, target in rows:
         print(f"  {name:<{width}}  {value:<24} {target}")
     if r["nodes_restarted_or_missing"]:

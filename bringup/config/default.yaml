@@ -26,6 +26,12 @@ petcat_sim:
     # range [1, 250]
     play_target_rate_hz: 20.0
 
+    # SCHED_FIFO priority of every thread of this node, 1-98 (0 = normal scheduling).
+    # run_all.py sets it with --realtime-priority in realtime mode; needs root, CAP_SYS_NICE
+    # or an rtprio limit, else the node warns and runs at normal priority
+    # range [0, 98]
+    # realtime_priority: 0  # run_all.py: use --realtime-priority
+
     # rate (wall time) of /diagnostics
     # range [0.1, 10]
     diagnostics_rate_hz: 1.0
@@ -85,6 +91,12 @@ skill_executor:
 
     # folder holding walk.pt / crouch.pt and MANIFEST.json; '' = the project's models/
     models_dir: ''
+
+    # SCHED_FIFO priority of every thread of this node, 1-98 (0 = normal scheduling).
+    # run_all.py sets it with --realtime-priority in realtime mode; needs root, CAP_SYS_NICE
+    # or an rtprio limit, else the node warns and runs at normal priority
+    # range [0, 98]
+    # realtime_priority: 0  # run_all.py: use --realtime-priority
 
     # rate (steady clock) of /diagnostics
     # range [0.1, 10]
