@@ -40,6 +40,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from std_msgs.msg import String, UInt8  # noqa: E402
 
 from bringup.child import ChildProcess, ros_node_command  # noqa: E402
+from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
 from petcat_msgs_py import codec, manifest, qos, topics  # noqa: E402
 from petcat_msgs_py.types import Mode, SkillId, quat_to_matrix  # noqa: E402
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE, WALK_SPEED  # noqa: E402
@@ -63,6 +64,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--tolerance", type=float, default=0.15, help="reached within (m)")
     p.add_argument("--settle", type=float, default=2.0, help="sim seconds watched after arrival")
     p.add_argument("--models-dir", type=pathlib.Path, default=manifest.MODELS_DIR)
+    p.add_argument("--realtime-priority", type=int, default=DEFAULT_REALTIME_PRIORITY,
+                   help="SCHED_FIFO priority of sim and executor, as run_all.py gives them "
+                   "(0 = normal scheduling)")
     p.add_argument("--out", type=pathlib.Path, default=REPO / "runs" / "goal_following.json")
     return p.parse_args(argv)
 
@@ -194,8 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     for mode in args.modes:
         Mode.parse(mode)
     load = os.getloadavg()
-    nodes = [start_node("petcat_sim", scene="flat", clock_mode="realtime"),
-             start_node("petcat_skills", models_dir=str(args.models_dir))]
+    priority = args.realtime_priority
+    nodes = [start_node("petcat_sim", scene="flat", clock_mode="realtime",
+                        realtime_priority=priority),
+             start_node("petcat_skills", models_dir=str(args.models_dir),
+                        realtime_priority=priority)]
     context = rclpy.context.Context()
     rclpy.init(context=context)
     probe = Probe(context, nodes)
@@ -237,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         "stop_radius": GOAL_TOLERANCE, "tolerance": args.tolerance,
         "wall_s": time.monotonic() - wall0, "load_before": load, "load_after": os.getloadavg(),
         "host": platform.node(), "clock": "realtime", "scene": "flat",
+        "realtime_priority": args.realtime_priority,
     }
     print(f"\nreached {summary['reached']}/{summary['trials']} within {args.tolerance} m, "
           f"falls {summary['falls']}, worst final distance "

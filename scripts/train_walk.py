@@ -313,6 +313,10 @@ def main(argv: list[str] | None = None) -> int:
                                 f"torch threads {args.threads}",
             "inference_ms": {k: round(v, 4) for k, v in latency.items() if k != "calls"},
             "trained_from": final,
+            "equivalent_command": "python scripts/train_walk.py --teacher "
+                                  "../shared/reference/go1_joystick_teacher.onnx   (all "
+                                  "stages, the defaults above)",
+            "eval_command": "python scripts/eval_walk.py --record --out runs/walk_eval.json",
         }
         if args.smoke:
             (run.dir / manifest.MANIFEST_NAME).unlink(missing_ok=True)

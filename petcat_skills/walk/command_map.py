@@ -111,7 +111,7 @@ class CommandMapConfig:
     alpha_knots: tuple[tuple[tuple[float, float], ...], ...] = (
         ((0.15, 0.6), (0.5, 1.0)),
         ((0.0, 1.0), (1.0, 1.0)),  # sideways: never shrunk
-        ((0.5, 0.9), (0.9, 1.0)),
+        ((0.2, 0.9), (0.28, 1.0)),
     )
     #: below this |target| an axis counts as not commanded; c' ramps linearly from 0 to it
     standstill: tuple[float, float, float] = (0.04, 0.04, 0.06)
