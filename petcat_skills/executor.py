@@ -46,6 +46,7 @@ from petcat_msgs_py import manifest, robot
 from petcat_msgs_py.errors import ContractError, NonFiniteError
 from petcat_msgs_py.types import Mode, MotorCommand, RobotState, SkillId, as_vector
 from petcat_skills import fall, keyframes
+from petcat_skills.params import DECISION_TIMEOUT
 from petcat_skills.policy import LoadedPolicy, PolicyFormatError, load_policy
 from petcat_skills.skills import (
     Blender,
@@ -63,9 +64,8 @@ STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
 #: Model file of each learned skill under models/.
 POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
 DAMPING = "damping"
-#: No request for this long (robot-state s) -> an arrived walk gives way to stay (twice the
-#: brain's longest decision period, 4 s); one still on its way to the goal gets 3x as long.
-DECISION_TIMEOUT = 8.0
+#: A walk still on its way to the goal gives way to stay after this many decision timeouts
+#: (``petcat_skills.params.DECISION_TIMEOUT``, the executor's decision_timeout parameter).
 WALK_TO_GOAL_FACTOR = 3.0
 #: Thigh and calf joints all within this (rad) of BELLY_POSE: the legs are folded under a
 #: trunk that lies on the floor (a damped collapse ends there; crouch stays above 0.3 rad).

@@ -210,7 +210,8 @@ class SkillExecutorNode(Node):
         c = self.config
         models_dir = pathlib.Path(c.models_dir) if c.models_dir else manifest.MODELS_DIR
         self.core = SkillExecutorCore(models_dir=models_dir, stale_timeout=c.stale_timeout,
-                                      initial_skill=c.initial_skill_id)
+                                      initial_skill=c.initial_skill_id,
+                                      decision_timeout=c.decision_timeout)
         learned = self.core.preload_policies()
         self.get_logger().info(f"learned skills loaded: {', '.join(learned) or 'none'}")
         self.rejections = RejectionCounter()

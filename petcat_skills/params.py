@@ -21,6 +21,10 @@ from petcat_msgs_py.types import SkillId
 CLOCK_MODES = ("auto", "realtime", "lockstep")
 #: Skills the brain (or a user) can ask for at start; HOLD is not a skill.
 INITIAL_SKILLS = tuple(s.skill_name for s in SkillId if s != SkillId.HOLD)
+#: No request for this long (robot-state s) -> an arrived walk gives way to stay (twice the
+#: brain's longest decision period, 4 s); one still on its way to the goal gets
+#: ``petcat_skills.executor.WALK_TO_GOAL_FACTOR`` times as long.
+DECISION_TIMEOUT = 8.0
 #: The rate the scripted skills and the policies are timed for (one tick = CONTROL_DT).
 NOMINAL_RATE_HZ = 1.0 / robot.CONTROL_DT
 
@@ -50,6 +54,11 @@ class ExecutorConfig(ParameterTable):
         choices=INITIAL_SKILLS)
     models_dir: str = param(
         "", "folder holding walk.pt / crouch.pt and MANIFEST.json; '' = the project's models/")
+    decision_timeout: float = param(
+        DECISION_TIMEOUT, "robot-state seconds without a /petcat/skill request after which a "
+        "walk that reached its goal gives way to stay (one still on its way gets 3x as long): "
+        "a dead or silent brain never leaves the robot walking. Keep it above the brain's "
+        "longest decision period (4 s)", low=1.0, high=600.0)
     realtime_priority: int = realtime_priority_param()
     diagnostics_rate_hz: float = param(
         1.0, "rate (steady clock) of /diagnostics", low=0.1, high=10.0)

@@ -17,7 +17,10 @@ Starts run_all.py (realtime by default) and listens from this process, over a wi
 * **CPU per node** (share of one core over the window, /proc/<pid>/stat) and **peak RSS
   per node** (VmHWM, /proc/<pid>/status) of the processes run_all supervises.
 
-Prints a table and writes JSON. The machine is shared: the load average is recorded too.
+The sim and the executor run at run_all's SCHED_FIFO priority (``--realtime-priority``, 0 for
+the normal-priority comparison) and so does this listener, so that "received" stands for a
+realtime subscriber such as the sim. Prints a table and writes JSON. The machine is shared:
+the load average is recorded too.
 Runs on a private ROS_DOMAIN_ID unless you set one.
 """
 

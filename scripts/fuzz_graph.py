@@ -42,7 +42,6 @@ import os
 import pathlib
 import platform
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -50,6 +49,8 @@ import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from bringup.child import stop_processes  # noqa: E402
 
 NODE_STATUS = {"petcat_sim": "petcat_sim: sim", "skill_executor": "skill_executor",
                "brain": "brain"}
@@ -520,13 +521,8 @@ def _start_graph(args: argparse.Namespace, log_dir: pathlib.Path) -> subprocess.
 
 
 def _stop_graph(proc: subprocess.Popen) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    # run_all stops its nodes on SIGINT (within 3 s); the whole group only if it hangs
+    stop_processes([proc], grace=(20.0, 3.0, 3.0), whole_group=True)
     return proc.returncode
 
 

@@ -36,7 +36,7 @@ sys.path.insert(0, str(REPO / "scripts"))
 
 from fault_inject import STARTUP_CAP_WALL, GraphRun  # noqa: E402
 
-from bringup import faults  # noqa: E402
+from bringup import faults, measure  # noqa: E402
 from petcat_msgs_py.types import Mode  # noqa: E402
 
 #: Each mode must be entered at least this often.
@@ -68,12 +68,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time of a process, from /proc."""
+    """``bringup.measure.cpu_seconds``, None once the process is gone (a node restarted)."""
     try:
-        fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
+        return measure.cpu_seconds(pid)
+    except (OSError, IndexError, ValueError):
         return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def mode_visits(modes: list[tuple[float, float | None, str]]) -> collections.Counter:

@@ -140,6 +140,13 @@ def test_walk_gives_way_to_stay_once_requests_stop(physics, tmp_path):
     assert loop.outputs[-1].active_skill == "walk"
 
 
+def test_the_decision_timeout_is_a_parameter(physics, tmp_path):
+    loop = _walking_loop(physics, tmp_path, (0.0, 0.0))
+    loop.ex.decision_timeout = 2.0  # what the node's decision_timeout parameter sets
+    loop.run(_ticks(2.0) + 2)
+    assert loop.outputs[-1].active_skill == "stay" and loop.ex.stats.decision_timeouts == 1
+
+
 def test_walk_toward_a_goal_gets_longer_then_stops_too(physics, tmp_path):
     loop = _walking_loop(physics, tmp_path, (5.0, 0.0))  # never gets there
     loop.run(_ticks(DECISION_TIMEOUT) + 10)

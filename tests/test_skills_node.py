@@ -129,6 +129,8 @@ def test_tick_grid_keeps_50_hz_from_a_jittery_50_hz_driver_and_restarts_after_a_
         ({"stale_timeout": math.nan}, "finite"),
         ({"control_rate_hz": 20.0, "stale_timeout": 0.04}, "exceed one control period"),
         ({"initial_skill": "hold"}, "initial_skill"),
+        ({"decision_timeout": 0.5}, "decision_timeout"),
+        ({"realtime_priority": 99}, "realtime_priority"),
         ({"stale_timeuot": 0.2}, "unknown"),
     ],
 )
@@ -445,7 +447,8 @@ def _bad_state(state, stamp: float, what: str) -> tuple[object, object, object]:
 class TestRealtime:
     def test_ticks_at_50_hz_then_damping_and_error_on_stale_state(self, realtime_sim,
                                                                    make_graph):
-        g = make_graph(realtime_sim)
+        g = make_graph(realtime_sim, decision_timeout=5.0)
+        assert g.node.core.decision_timeout == 5.0  # the parameter reaches the core
         g.record_commands()
         g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
         assert g.node.clock_mode == "realtime"  # auto-detected: the state advances alone
@@ -463,6 +466,7 @@ class TestRealtime:
         report = g.next_report()
         assert report.level == Level.OK and report.values["clock_mode_active"] == "realtime"
         assert float(report.values["tick_latency_ms_p50"]) > 0.0
+        assert report.values["scheduling"] == "normal (realtime_priority 0)"
 
         # Freeze the sim: no more robot state.
         realtime_sim.proc.send_signal(signal.SIGSTOP)

@@ -92,6 +92,12 @@ skill_executor:
     # folder holding walk.pt / crouch.pt and MANIFEST.json; '' = the project's models/
     models_dir: ''
 
+    # robot-state seconds without a /petcat/skill request after which a walk that reached its
+    # goal gives way to stay (one still on its way gets 3x as long): a dead or silent brain
+    # never leaves the robot walking. Keep it above the brain's longest decision period (4 s)
+    # range [1, 600]
+    decision_timeout: 8.0
+
     # SCHED_FIFO priority of every thread of this node, 1-98 (0 = normal scheduling).
     # run_all.py sets it with --realtime-priority in realtime mode; needs root, CAP_SYS_NICE
     # or an rtprio limit, else the node warns and runs at normal priority
