@@ -50,6 +50,7 @@ from petcat_msgs_py.manifest import ModelIntegrityError
 from petcat_msgs_py.params import ConfigError
 from petcat_msgs_py.ros_main import run_node
 from petcat_msgs_py.ros_params import declare_parameters
+from petcat_msgs_py.ros_subscriptions import subscribe_checked
 from petcat_msgs_py.types import MOOD_LABELS, BaseSample, Mood, SkillId
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
 from petcat_skills.fall import FALLEN_GRAVITY_Z
@@ -290,13 +291,7 @@ class BrainNode(Node):
     # ------------------------------------------------------------------ inputs
     def _subscribe(self, msg_type: type, topic: str, profile: object,
                    handler: Callable[[object], None]) -> None:
-        def callback(msg: object) -> None:
-            try:
-                handler(msg)
-            except ContractError as exc:
-                self._reject(topic, exc)
-
-        self.create_subscription(msg_type, topic, callback, profile)
+        subscribe_checked(self, msg_type, topic, profile, handler, self._reject)
 
     def _reject(self, topic: str, exc: ContractError) -> None:
         if self.rejections.record_error(topic, exc, time.monotonic()):

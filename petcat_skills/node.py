@@ -67,6 +67,7 @@ from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.realtime import apply_realtime_priority
 from petcat_msgs_py.ros_main import run_node
 from petcat_msgs_py.ros_params import declare_parameters, log_scheduling
+from petcat_msgs_py.ros_subscriptions import subscribe_checked
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_skills import fall
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore, is_folded
@@ -495,13 +496,7 @@ class SkillExecutorNode(Node):
     # ------------------------------------------------------------------ requests
     def _subscribe(self, msg_type: type, topic: str, profile: object,
                    handler: Callable[[object], None]) -> None:
-        def callback(msg: object) -> None:
-            try:
-                handler(msg)
-            except ContractError as exc:
-                self._reject(topic, exc)
-
-        self.create_subscription(msg_type, topic, callback, profile)
+        subscribe_checked(self, msg_type, topic, profile, handler, self._reject)
 
     def _reject(self, topic: str, exc: ContractError) -> None:
         if self.rejections.record_error(topic, exc, time.monotonic()):
