@@ -9,8 +9,9 @@ Starts run_all.py (realtime by default) and listens from this process, over a wi
 
 * **real-time factor**: simulated time advanced on /clock / wall time (target >= 0.98);
 * **control-period jitter** of the skill executor: intervals between consecutive
-  /petcat/motor_command, deviation from 20 ms, p50 / p99 (target p99 <= 2 ms), by this
-  process's receive time and by the executor's DDS source timestamp;
+  /petcat/motor_command, deviation from 20 ms, p50 / p99 (target p99 <= 2 ms), by the
+  executor's DDS source timestamp (its own period: the target) and by this process's
+  receive time (adds delivery and this listener's own scheduling);
 * **state-to-command latency**: each command matched to the 20 ms-grid state it answers
   (``scripts/bench_skills_latency.py``'s matching), published -> published and
   published -> received (target p99 <= 5 ms);
@@ -237,8 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         ("real-time factor", "-" if rtf is None else f"{rtf:.3f}", ">= 0.98"),
         ("command rate (Hz)", f"{r['command_rate_hz']:.1f}", "50"),
-        ("jitter |dt-20ms| received, p50/p99/max ms", pct(r["jitter_received_ms"]), "p99 <= 2"),
-        ("jitter |dt-20ms| published, p50/p99/max ms", pct(r["jitter_published_ms"]), ""),
+        ("jitter |dt-20ms| published, p50/p99/max ms", pct(r["jitter_published_ms"]),
+         "p99 <= 2"),
+        ("jitter |dt-20ms| received, p50/p99/max ms", pct(r["jitter_received_ms"]), ""),
         ("periods off by > 2 ms / > 10 ms (published)",
          f"{r['jitter_published_ms'].get('over_2ms', 0)} / "
          f"{r['jitter_published_ms'].get('over_10ms', 0)} of {r['commands']}", ""),
