@@ -99,6 +99,11 @@ class SB3Policy:
         except BaseException as exc:  # surfaced by act(), in the caller's thread
             self._error = exc
 
+    @property
+    def loaded(self) -> bool:
+        """The background load has finished (or failed: act() then says why)."""
+        return not self._loader.is_alive()
+
     def wait_loaded(self) -> None:
         """Until the background load has finished (or failed: act() then says why)."""
         self._loader.join()

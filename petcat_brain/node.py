@@ -215,6 +215,14 @@ class BrainNode(Node):
                 f"no valid {topics.ODOM} in the last {STATE_TIMEOUT_S} s: not deciding (is the "
                 "sim or robot driver running, on this ROS_DOMAIN_ID?)", throttle_duration_sec=5.0)
             return None
+        if self._models_loading():
+            # Waiting for them here would block this executor's mood and mode updates for
+            # seconds (tens of sim seconds in lockstep) and then publish the missed mode
+            # changes in one burst.
+            self.counts["waiting_for_models"] += 1
+            self.get_logger().info("the policy and skill models are still loading: not "
+                                   "deciding yet", throttle_duration_sec=5.0)
+            return None
         since = self._skill_since if self._skill_since is not None else self._started_at
         seen = now - self._play_target_at <= PLAY_TARGET_TIMEOUT_S
         inputs = ObservationInputs(base=self._base, time_in_skill=max(0.0, now - since),
@@ -259,6 +267,12 @@ class BrainNode(Node):
         except Exception:  # noqa: BLE001 - never without a mask: the scripted skills only
             self._installed = frozenset(s for s in SkillId if s not in (SkillId.WALK,
                                                                         SkillId.CROUCH))
+
+    def _models_loading(self) -> bool:
+        """The policy or the installed-skill check is still loading in the background."""
+        finder = self._installed_finder
+        return (not getattr(self.core.policy, "loaded", True)
+                or (finder is not None and finder.is_alive()))
 
     def _use_installed_skills(self) -> None:
         """Mask decisions to the installed skills, as in training (once, at the first one)."""
@@ -379,6 +393,8 @@ class BrainNode(Node):
             return Level.WARN, f"waiting for {topics.ODOM}", values
         if self._active_skill == GET_UP or self.fallen(now):
             return Level.OK, "waiting: get_up", values
+        if self._models_loading():
+            return Level.OK, "waiting: loading the policy and skill models", values
         if self.policy_warning:
             return Level.WARN, "deciding with a uniform-random policy (no trained brain)", values
         return Level.OK, "deciding", values

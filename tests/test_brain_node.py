@@ -8,6 +8,7 @@ bounded loops. The decision-period test drives sim time: the harness publishes /
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 
@@ -25,7 +26,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from scipy import stats  # noqa: E402
-from std_msgs.msg import String, UInt8  # noqa: E402
+from std_msgs.msg import Float32MultiArray, String, UInt8  # noqa: E402
 
 from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S  # noqa: E402
 from petcat_brain.node import BrainNode, ConfigError  # noqa: E402
@@ -142,6 +143,8 @@ def test_200_decision_periods_are_uniform_on_1_5_to_4_s_in_sim_time(make_harness
     h.spin_until(brain_follows, 10.0, "the brain to follow /clock", tick=publish_clock)
     h.spin_until(lambda: brain._odom_raw is not None, 5.0, "the brain to hear /odom",
                  tick=lambda: h.pub_odom.publish(odom_message()))
+    # sim time stands still meanwhile: no decision slot is skipped for loading
+    h.spin_until(lambda: not brain._models_loading(), 60.0, "the policy and skill models")
     needed = 201
     deadline = time.monotonic() + 120.0
     step = 0
@@ -247,6 +250,44 @@ def test_no_decision_is_published_while_get_up_is_active(make_harness):
 
     h.pub_active.publish(String(data="stay"))
     h.spin_until(lambda: len(h.skills) > received + 2, 5.0, "decisions to resume", tick=tick)
+
+
+class SlowLoadingPolicy:
+    """A policy still loading in the background until ``ready`` is set; act() waits for it
+    like SB3Policy does."""
+
+    name = "slow-loading test policy"
+
+    def __init__(self) -> None:
+        self.ready = threading.Event()
+
+    @property
+    def loaded(self) -> bool:
+        return self.ready.is_set()
+
+    def act(self, obs: np.ndarray) -> int:
+        self.ready.wait()
+        return 0
+
+
+def test_decisions_wait_for_a_loading_policy_without_blocking_the_node(make_harness):
+    # Waiting for the load inside the decision callback froze the node's mood and mode
+    # timers for seconds and then published the missed mode changes in one burst.
+    h = make_harness(decision_period="0.1")
+    policy = SlowLoadingPolicy()
+    h.brain.core.policy = policy
+    tick = odom_ticker(h)
+    moods: list = []
+    h.node.create_subscription(Float32MultiArray, topics.MOOD, moods.append, qos.DEFAULT)
+    h.spin_until(lambda: h.brain.counts["waiting_for_models"] >= 5 and len(moods) >= 3, 10.0,
+                 "decision slots skipped while loading, with mood still published", tick=tick)
+    assert h.brain.counts["decisions"] == 0 and h.skills == []
+    level, message, _ = h.brain.status()
+    assert level is Level.OK and "loading" in message
+    policy.ready.set()
+    h.spin_until(lambda: h.brain.counts["decisions"] >= 2, 5.0, "decisions once loaded",
+                 tick=tick)
+    assert h.brain.status()[1] == "deciding"
 
 
 def test_bad_messages_are_counted_and_ignored(make_harness):
