@@ -266,7 +266,9 @@ class SlowLoadingPolicy:
         return self.ready.is_set()
 
     def act(self, obs: np.ndarray) -> int:
-        self.ready.wait()
+        # A node that calls act() before the load finished fails the test instead of hanging.
+        if not self.ready.wait(timeout=5.0):
+            raise AssertionError("act() was called while the policy was still loading")
         return 0
 
 
