@@ -186,9 +186,11 @@ def test_recorded_and_filmed_run(ros_context, tmp_path) -> None:
         assert abs(rate - hz) <= RATE_TOLERANCE * hz, f"{name}: {rate:.1f} Hz, expected {hz}"
 
     # The sim starts at t = 0 (the recorder may miss the first best-effort /clock messages
-    # while discovery matches it): the run simulated up to the last recorded /clock.
+    # while discovery matches it): the run simulated up to the last recorded /clock. /clock
+    # is best-effort, so the last message or two (4 ms each) may be dropped too: CI once
+    # recorded 19.996 s of a 20 s run.
     simulated = clock_sim_a[-1]
-    assert simulated >= duration
+    assert simulated >= duration - 0.05, f"recorded /clock ends at {simulated:.3f} s"
     with av.open(str(mp4)) as container:
         stream = container.streams.video[0]
         frames = stream.frames or sum(1 for _ in container.decode(stream))
