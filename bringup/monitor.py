@@ -6,12 +6,16 @@ import time
 from collections import Counter, defaultdict
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float32MultiArray, String
 
+from petcat_brain.params import BrainParams
 from petcat_msgs_py import MOOD_LABELS, codec, qos, topics
+from petcat_msgs_py.diagnostics import parse_diagnostic_array
+from petcat_msgs_py.errors import ContractError
 
 BARS = " ▁▂▃▄▅▆▇█"
 
@@ -76,16 +80,21 @@ class Monitor:
         self._rtf_ref: tuple[float, float] | None = None
         self.rtf: float | None = None
         self._first_sim: tuple[float, float] | None = None
+        self.brain_ready = False
+        """the brain's diagnostics said its policy and skill models have loaded"""
         n = self.node
         n.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.SENSOR)
         n.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
         n.create_subscription(String, topics.ACTIVE_SKILL, self._on_skill, qos.LATCHED)
         n.create_subscription(Float32MultiArray, topics.MOOD, self._on_mood, qos.DEFAULT)
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                              qos.DEFAULT)
 
     def _on_clock(self, msg: Clock) -> None:
         self.sim_time = codec.stamp_from_msg(msg.clock)
         self.log.on_clock(self.sim_time)
-        if self._first_sim is None:
+        # Anchored where sim time starts to move: a held lockstep sim repeats t = 0.
+        if self._first_sim is None or self._first_sim[0] == self.sim_time:
             self._first_sim = (self.sim_time, time.monotonic())
 
     def _on_mode(self, msg: String) -> None:
@@ -96,6 +105,14 @@ class Monitor:
 
     def _on_mood(self, msg: Float32MultiArray) -> None:
         self.mood = list(msg.data)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        try:
+            brain = parse_diagnostic_array(msg).get(BrainParams.node_name)
+        except ContractError:
+            return
+        if brain is not None:
+            self.brain_ready = brain.values.get("models_loaded") == "true"
 
     def spin_once(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)

@@ -35,6 +35,9 @@ DEFAULT_DOMAIN_ID = "42"
 #: takes the executor's p99 period jitter from 6.9 to 1.7 ms (petcat_msgs_py.realtime).
 DEFAULT_REALTIME_PRIORITY = 80
 NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
+#: Lockstep: wall seconds the skill executor (whose commands move sim time) is held back at
+#: most while the brain loads its policy and skill models.
+BRAIN_READY_WAIT = 60.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -130,6 +133,18 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     return [s for s in specs if s not in missing]
 
 
+def held_until_brain_ready(args: argparse.Namespace) -> set[str]:
+    """Nodes started only once the brain has loaded its models.
+
+    A lockstep sim advances one control period per motor command, as fast as the executor
+    sends them: started at once, the executor would run ~20 simulated seconds of ``stay``
+    while the brain loads, and how many depends on the machine. Held back, the sim stays at
+    t = 0 (republishing its state) and the brain decides from the first simulated second.
+    A realtime sim is a robot's stand-in and runs at once, like hardware."""
+    lockstep_with_brain = args.clock == "lockstep" and not args.no_sim and not args.no_brain
+    return {"skills"} if lockstep_with_brain else set()
+
+
 def observer_specs(args: argparse.Namespace) -> list[NodeSpec]:
     """Recorder and camera: started first, stopped last, never respawned."""
     py = sys.executable
@@ -169,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     monitor = Monitor(live=not args.quiet)
     started = time.monotonic()
     observers.start()
-    supervisor.start()
+    held = held_until_brain_ready(args)
+    supervisor.start(only=[s.name for s in supervisor.specs if s.name not in held])
     # Without /clock (no sim) durations count wall time; with a sim, simulated time, with a
     # wall-clock safety cap so a stalled graph cannot run forever.
     wall_cap = args.duration * 3 + 60 if args.duration else None
@@ -179,6 +195,15 @@ def main(argv: list[str] | None = None) -> int:
             monitor.spin_once(0.1)
             supervisor.poll()
             monitor.tick(supervisor)
+            waited = time.monotonic() - started
+            if held and (monitor.brain_ready or waited > BRAIN_READY_WAIT):
+                print(f"[run_all] brain models loaded after {waited:.1f} s: starting "
+                      f"{', '.join(sorted(held))}" if monitor.brain_ready else
+                      f"[run_all] the brain has not reported its models loaded after "
+                      f"{BRAIN_READY_WAIT:.0f} s (see its log): starting "
+                      f"{', '.join(sorted(held))} anyway", flush=True)
+                supervisor.start()
+                held = set()
             elapsed = monitor.sim_time if monitor.sim_time is not None else (
                 time.monotonic() - started)
             if args.duration and elapsed >= args.duration:

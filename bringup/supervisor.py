@@ -11,7 +11,7 @@ import os
 import signal
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 
@@ -56,9 +56,11 @@ class Supervisor:
         self.stopping = False
 
     # ------------------------------------------------------------------ lifecycle
-    def start(self) -> None:
+    def start(self, only: Collection[str] | None = None) -> None:
+        """Start the nodes named in ``only`` (default: all) that have not been started."""
         for spec in self.specs:
-            self.children[spec.name] = self._spawn(spec)
+            if spec.name not in self.children and (only is None or spec.name in only):
+                self.children[spec.name] = self._spawn(spec)
 
     def _spawn(self, spec: NodeSpec, restarts: int = 0) -> _Child:
         env = {**os.environ, **spec.env}

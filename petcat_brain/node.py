@@ -378,6 +378,8 @@ class BrainNode(Node):
             "mode": mode.value if mode else "none (attractor off)",
             "forced_mode": self.core.forced_mode.value if self.core.forced_mode else "",
             "policy": self.core.policy.name,
+            # bringup's lockstep start waits for this before the sim's clock may move
+            "models_loaded": not self._models_loading(),
             "active_skill": self._active_skill or "",
             "node_time": self._now(),
             "last_period_s": self.decision_periods[-1] if self.decision_periods else 0.0,

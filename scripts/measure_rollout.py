@@ -8,9 +8,9 @@ and a mode/skill timeline PNG.
     python scripts/measure_rollout.py --duration 120 --seed 1 --out-dir runs/rollout
     python scripts/measure_rollout.py --from-mcap runs/rollout/rollout.mcap --duration 120
 
-The window is ``--duration`` simulated seconds from the brain's first /petcat/mode (the
-brain needs a few wall seconds to load, which a lockstep sim covers with tens of simulated
-seconds of standing still): run_all runs until then and is stopped with SIGINT. Analysis:
+The window is ``--duration`` simulated seconds from the brain's first /petcat/mode (in
+lockstep run_all holds the sim at t = 0 until the brain has loaded its models): run_all
+runs until then and is stopped with SIGINT. Analysis:
 ``bringup/rollout_report.py``. Runs on a private ROS_DOMAIN_ID unless you set one.
 """
 

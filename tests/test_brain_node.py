@@ -284,12 +284,14 @@ def test_decisions_wait_for_a_loading_policy_without_blocking_the_node(make_harn
     h.spin_until(lambda: h.brain.counts["waiting_for_models"] >= 5 and len(moods) >= 3, 10.0,
                  "decision slots skipped while loading, with mood still published", tick=tick)
     assert h.brain.counts["decisions"] == 0 and h.skills == []
-    level, message, _ = h.brain.status()
+    level, message, values = h.brain.status()
     assert level is Level.OK and "loading" in message
+    assert values["models_loaded"] is False  # what run_all's lockstep start waits for
     policy.ready.set()
     h.spin_until(lambda: h.brain.counts["decisions"] >= 2, 5.0, "decisions once loaded",
                  tick=tick)
-    assert h.brain.status()[1] == "deciding"
+    _, message, values = h.brain.status()
+    assert message == "deciding" and values["models_loaded"] is True
 
 
 def test_bad_messages_are_counted_and_ignored(make_harness):

@@ -199,6 +199,49 @@ def test_recorded_and_filmed_run(ros_context, tmp_path) -> None:
         f"video {seconds:.2f} s ({frames} frames), simulated {simulated:.2f} s")
 
 
+def test_lockstep_run_holds_sim_time_until_the_brain_has_loaded(ros_context, tmp_path) -> None:
+    """Lockstep time moves with the executor's commands: run_all starts the executor only
+    once the brain has loaded its models, so the first decision comes within the brain's
+    first decision period (1.5-4 s) of sim time instead of after ~20 s of standing."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import UInt8
+
+    node = rclpy.create_node("test_bringup_lockstep_probe", context=ros_context)
+    state: dict[str, float | None] = {"sim": None, "first_skill": None}
+
+    def on_clock(msg) -> None:
+        state["sim"] = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def on_skill(_msg) -> None:
+        if state["first_skill"] is None:
+            state["first_skill"] = state["sim"]
+
+    node.create_subscription(Clock, topics.CLOCK, on_clock, qos.SENSOR)
+    node.create_subscription(UInt8, topics.SKILL, on_skill, qos.DECISION)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([*RUN_ALL, "--clock", "lockstep", "--duration", "12", "--seed", "1",
+                             "--quiet", "--log-dir", str(tmp_path)], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        output = proc.communicate(timeout=30)[0]
+    finally:
+        stop_processes([proc], RUN_ALL_GRACE)
+        executor.shutdown()
+        node.destroy_node()
+    assert proc.returncode == 0, output
+    assert "brain models loaded after" in output, output
+    assert state["first_skill"] is not None, f"no /petcat/skill during the run:\n{output}"
+    # 4 s period plus the brain's lag behind a clock running several times real time
+    assert state["first_skill"] <= 6.0, (
+        f"first decision at sim t={state['first_skill']:.1f} s\n{output}")
+
+
 def test_sigint_stops_everything_within_3_s(ros_context) -> None:
     probe = ModeProbe(ros_context)
     proc = subprocess.Popen([*RUN_ALL, "--quiet"], cwd=REPO, stdout=subprocess.PIPE,

@@ -89,3 +89,17 @@ def test_no_restart_while_stopping() -> None:
     sup.stop()
     assert sup.poll() == []
     assert not sup.alive("worker")
+
+
+def test_a_staged_start_starts_each_node_once() -> None:
+    # run_all's lockstep start: everything but the executor first, the rest later.
+    sup = Supervisor([NodeSpec("first", SLEEPER), NodeSpec("later", SLEEPER)])
+    try:
+        sup.start(only=["first"])
+        assert sup.alive("first") and sup.pid("later") is None
+        first = sup.pid("first")
+        sup.start()
+        assert sup.alive("later") and sup.pid("first") == first
+    finally:
+        codes = sup.stop()
+    assert set(codes) == {"first", "later"} and not _alive(first)
