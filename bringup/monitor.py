@@ -14,7 +14,7 @@ from std_msgs.msg import Float32MultiArray, String
 
 from petcat_brain.params import BrainParams
 from petcat_msgs_py import MOOD_LABELS, codec, qos, topics
-from petcat_msgs_py.diagnostics import parse_diagnostic_array
+from petcat_msgs_py.diagnostics import StatusReport, parse_diagnostic_array
 from petcat_msgs_py.errors import ContractError
 
 BARS = " ▁▂▃▄▅▆▇█"
@@ -65,6 +65,11 @@ class ModeLog:
             self.mode_since = now
 
 
+def brain_models_loaded(report: StatusReport | None) -> bool:
+    """The brain's /diagnostics status says its policy and skill models have loaded."""
+    return report is not None and report.values.get("models_loaded") == "true"
+
+
 class Monitor:
     def __init__(self, live: bool = True) -> None:
         # run_all owns SIGINT/SIGTERM (it must stop the children first), so rclpy must not.
@@ -112,7 +117,7 @@ class Monitor:
         except ContractError:
             return
         if brain is not None:
-            self.brain_ready = brain.values.get("models_loaded") == "true"
+            self.brain_ready = brain_models_loaded(brain)
 
     def spin_once(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)

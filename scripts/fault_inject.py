@@ -220,6 +220,7 @@ class GraphRun:
         args = run_all.parse_args(["--clock", clock, "--seed", str(seed), "--quiet"])
         self.supervisor = Supervisor(run_all.node_specs(args), max_restarts=max_restarts,
                                      log_dir=self.log_dir, logger=log)
+        self._held = run_all.held_until_brain_ready(args)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.observer = Observer(self.context)
@@ -228,8 +229,20 @@ class GraphRun:
         self.started_wall: float | None = None
 
     def start(self) -> None:
-        self.supervisor.start()
+        """Start the graph as run_all does (in lockstep the executor once the brain has
+        loaded its models)."""
+        from bringup.monitor import brain_models_loaded
+        from bringup.run_all import BRAIN_READY_WAIT
+
+        self.supervisor.start(only=[s.name for s in self.supervisor.specs
+                                    if s.name not in self._held])
         self.started_wall = time.monotonic()
+        if self._held:
+            if not self.spin(lambda: brain_models_loaded(self.observer.report("brain")),
+                             BRAIN_READY_WAIT):
+                self.log(f"[graph] the brain did not report its models loaded within "
+                         f"{BRAIN_READY_WAIT:.0f} s; starting {', '.join(sorted(self._held))}")
+            self.supervisor.start()
 
     def spin(self, until: Callable[[], bool], timeout: float) -> bool:
         """Serve the observer and the supervisor until ``until()`` or ``timeout`` wall s."""
