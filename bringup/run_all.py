@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     observers.start()
     held = held_until_brain_ready(args)
-    supervisor.start(only=[s.name for s in supervisor.specs if s.name not in held])
+    supervisor.start(skip=held)
     # Without /clock (no sim) durations count wall time; with a sim, simulated time, with a
     # wall-clock safety cap so a stalled graph cannot run forever.
     wall_cap = args.duration * 3 + 60 if args.duration else None
@@ -197,11 +197,14 @@ def main(argv: list[str] | None = None) -> int:
             monitor.tick(supervisor)
             waited = time.monotonic() - started
             if held and (monitor.brain_ready or waited > BRAIN_READY_WAIT):
-                print(f"[run_all] brain models loaded after {waited:.1f} s: starting "
-                      f"{', '.join(sorted(held))}" if monitor.brain_ready else
-                      f"[run_all] the brain has not reported its models loaded after "
-                      f"{BRAIN_READY_WAIT:.0f} s (see its log): starting "
-                      f"{', '.join(sorted(held))} anyway", flush=True)
+                names = ", ".join(sorted(held))
+                if monitor.brain_ready:
+                    print(f"[run_all] brain models loaded after {waited:.1f} s: starting "
+                          f"{names}", flush=True)
+                else:
+                    print(f"[run_all] the brain has not reported its models loaded after "
+                          f"{BRAIN_READY_WAIT:.0f} s (see its log): starting {names} anyway",
+                          flush=True)
                 supervisor.start()
                 held = set()
             elapsed = monitor.sim_time if monitor.sim_time is not None else (

@@ -56,10 +56,10 @@ class Supervisor:
         self.stopping = False
 
     # ------------------------------------------------------------------ lifecycle
-    def start(self, only: Collection[str] | None = None) -> None:
-        """Start the nodes named in ``only`` (default: all) that have not been started."""
+    def start(self, skip: Collection[str] = ()) -> None:
+        """Start every node not started yet, except those named in ``skip``."""
         for spec in self.specs:
-            if spec.name not in self.children and (only is None or spec.name in only):
+            if spec.name not in self.children and spec.name not in skip:
                 self.children[spec.name] = self._spawn(spec)
 
     def _spawn(self, spec: NodeSpec, restarts: int = 0) -> _Child:

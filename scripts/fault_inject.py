@@ -234,8 +234,7 @@ class GraphRun:
         from bringup.monitor import brain_models_loaded
         from bringup.run_all import BRAIN_READY_WAIT
 
-        self.supervisor.start(only=[s.name for s in self.supervisor.specs
-                                    if s.name not in self._held])
+        self.supervisor.start(skip=self._held)
         self.started_wall = time.monotonic()
         if self._held:
             if not self.spin(lambda: brain_models_loaded(self.observer.report("brain")),

@@ -95,7 +95,7 @@ def test_a_staged_start_starts_each_node_once() -> None:
     # run_all's lockstep start: everything but the executor first, the rest later.
     sup = Supervisor([NodeSpec("first", SLEEPER), NodeSpec("later", SLEEPER)])
     try:
-        sup.start(only=["first"])
+        sup.start(skip={"later"})
         assert sup.alive("first") and sup.pid("later") is None
         first = sup.pid("first")
         sup.start()
