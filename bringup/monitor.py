@@ -29,40 +29,93 @@ def mood_bars(values: list[float]) -> str:
     return " ".join(out)
 
 
-class ModeLog:
-    """Time spent in each mode and skill, in simulated seconds.
+class SimClock:
+    """Simulated time as heard on /clock, robust to what other participants do.
 
-    The brain latches its first mode at once, usually before the sim's first /clock: that
-    mode's time counts from the first clock (``on_clock``)."""
+    The sim's clock moves forward in small steps, except when the sim resets or respawns
+    (its clock starts again) or this listener misses a stretch. A stamp that breaks the
+    run (behind the clock, or more than ``MAX_STEP`` ahead) starts a new stretch only once
+    ``CONFIRM`` stamps in a row go on rising from it; a lone stamp that breaks it (another
+    node publishing /clock, a replay, an out-of-order message) moves nothing and is counted
+    in ``ignored``; repeats of one stamp (a held sim) move nothing. ``advance`` returns the
+    simulated seconds a stamp moved the clock on, so that time per mode adds up to the
+    clock's own steps."""
+
+    MAX_STEP = 2.0
+    CONFIRM = 3
+
+    def __init__(self) -> None:
+        self.now: float | None = None
+        self.resets = 0
+        self.ignored = 0
+        self.simulated = 0.0
+        """simulated seconds over every stretch, the first counted from 0 (the sim's clock
+        starts there, even when this listener hears it late)"""
+        self._candidate: list[float] = []
+
+    def advance(self, stamp: float) -> float:
+        if self.now is None:
+            self.now = self.simulated = stamp
+            return 0.0
+        if stamp == self.now or (self._candidate and stamp == self._candidate[-1]):
+            return 0.0
+        if self.now < stamp <= self.now + self.MAX_STEP:
+            self.ignored += len(self._candidate)  # the clock went on: they were strays
+            self._candidate.clear()
+            return self._move(stamp - self.now, stamp)
+        last = self._candidate[-1] if self._candidate else None
+        if last is not None and last < stamp <= last + self.MAX_STEP:
+            self._candidate.append(stamp)
+        else:
+            self.ignored += len(self._candidate)
+            self._candidate = [stamp]
+        if len(self._candidate) < self.CONFIRM:
+            return 0.0
+        first, last = self._candidate[0], self._candidate[-1]
+        self._candidate.clear()
+        if first > self.now:  # a stretch this listener did not hear: the time still passed
+            return self._move(last - self.now, last)
+        self.resets += 1  # the sim's clock started again: the new stretch counts from there
+        return self._move(last - first, last)
+
+    def _move(self, step: float, stamp: float) -> float:
+        self.now = stamp
+        self.simulated += step
+        return step
+
+    @property
+    def pending(self) -> int:
+        """Stamps held back as a possible restart, not yet counted either way."""
+        return len(self._candidate)
+
+
+class ModeLog:
+    """Time spent in each mode, in simulated seconds: every forward step of the clock counts
+    for the mode current when it came (a mode latched before the first /clock counts from
+    the first clock), so the times add up to the simulated time heard."""
 
     def __init__(self) -> None:
         self.mode: str | None = None
-        self.mode_since: float | None = None
         self.time_in: dict[str, float] = defaultdict(float)
         self.visits: Counter[str] = Counter()
         self.skill: str | None = None
         self.falls = 0
 
-    def on_mode(self, mode: str, now: float | None) -> None:
+    def on_mode(self, mode: str) -> None:
         if mode == self.mode:
             return
-        self.close(now)
-        self.mode, self.mode_since = mode, now
+        self.mode = mode
         self.visits[mode] += 1
+        self.time_in[mode] += 0.0
 
-    def on_clock(self, now: float) -> None:
-        if self.mode is not None and self.mode_since is None:
-            self.mode_since = now
+    def on_progress(self, seconds: float) -> None:
+        if self.mode is not None and seconds > 0.0:
+            self.time_in[self.mode] += seconds
 
     def on_skill(self, skill: str) -> None:
         if skill == "get_up" and self.skill != "get_up":
             self.falls += 1
         self.skill = skill
-
-    def close(self, now: float | None) -> None:
-        if self.mode is not None and self.mode_since is not None and now is not None:
-            self.time_in[self.mode] += max(0.0, now - self.mode_since)
-            self.mode_since = now
 
 
 def brain_models_loaded(report: StatusReport | None) -> bool:
@@ -78,13 +131,14 @@ class Monitor:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.live = live
-        self.sim_time: float | None = None
+        self.clock = SimClock()
         self.mood: list[float] = []
         self.log = ModeLog()
         self._last_print = 0.0
         self._rtf_ref: tuple[float, float] | None = None
         self.rtf: float | None = None
-        self._first_sim: tuple[float, float] | None = None
+        self._moving_since: tuple[float, float] | None = None
+        """(simulated, wall) where sim time first moved: a held sim repeats its t = 0"""
         self.brain_ready = False
         """the brain's diagnostics said its policy and skill models have loaded"""
         n = self.node
@@ -95,15 +149,24 @@ class Monitor:
         n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                               qos.DEFAULT)
 
+    @property
+    def sim_time(self) -> float | None:
+        """The sim's clock now (what the status line shows)."""
+        return self.clock.now
+
+    @property
+    def simulated(self) -> float:
+        """Simulated seconds so far, over sim resets and respawns."""
+        return self.clock.simulated
+
     def _on_clock(self, msg: Clock) -> None:
-        self.sim_time = codec.stamp_from_msg(msg.clock)
-        self.log.on_clock(self.sim_time)
-        # Anchored where sim time starts to move: a held lockstep sim repeats t = 0.
-        if self._first_sim is None or self._first_sim[0] == self.sim_time:
-            self._first_sim = (self.sim_time, time.monotonic())
+        step = self.clock.advance(codec.stamp_from_msg(msg.clock))
+        if step > 0.0 and self._moving_since is None:
+            self._moving_since = (self.clock.simulated - step, time.monotonic())
+        self.log.on_progress(step)
 
     def _on_mode(self, msg: String) -> None:
-        self.log.on_mode(msg.data, self.sim_time)
+        self.log.on_mode(msg.data)
 
     def _on_skill(self, msg: String) -> None:
         self.log.on_skill(msg.data)
@@ -129,8 +192,8 @@ class Monitor:
         self._last_print = now
         if self.sim_time is not None:
             if self._rtf_ref is not None and now > self._rtf_ref[1]:
-                self.rtf = (self.sim_time - self._rtf_ref[0]) / (now - self._rtf_ref[1])
-            self._rtf_ref = (self.sim_time, now)
+                self.rtf = (self.simulated - self._rtf_ref[0]) / (now - self._rtf_ref[1])
+            self._rtf_ref = (self.simulated, now)
         if not self.live:
             return
         alive = "".join(("+" if supervisor.alive(n) else "x") for n in supervisor.children)
@@ -140,13 +203,21 @@ class Monitor:
               f"skill={self.log.skill or '--':9s} {mood_bars(self.mood)}", flush=True)
 
     def summary(self, wall: float, supervisor) -> str:
-        self.log.close(self.sim_time)
         lines = ["", "== petcat run summary =="]
-        if self.sim_time is not None and self._first_sim is not None:
-            sim_span = self.sim_time - self._first_sim[0]
-            wall_span = max(1e-9, time.monotonic() - self._first_sim[1])
-            lines.append(f"simulated {sim_span:.1f} s in {wall:.1f} s wall "
-                         f"(real-time factor {sim_span / wall_span:.2f})")
+        clock = self.clock
+        if clock.now is not None:
+            rtf = ""
+            if self._moving_since is not None:
+                sim0, wall0 = self._moving_since
+                wall_span = max(1e-9, time.monotonic() - wall0)
+                rtf = f" (real-time factor {(clock.simulated - sim0) / wall_span:.2f})"
+            lines.append(f"simulated {clock.simulated:.1f} s in {wall:.1f} s wall{rtf}")
+            if clock.resets:
+                lines.append(f"sim clock restarted {clock.resets} time(s) (sim reset or "
+                             "respawn): the time above adds up every stretch")
+            if clock.ignored:
+                lines.append(f"ignored {clock.ignored} stray /clock stamp(s) that the clock "
+                             "did not go on from (another node publishing /clock?)")
         else:
             lines.append(f"ran {wall:.1f} s wall (no /clock seen)")
         if self.log.visits:

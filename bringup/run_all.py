@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
                           flush=True)
                 supervisor.start()
                 held = set()
-            elapsed = monitor.sim_time if monitor.sim_time is not None else (
+            elapsed = monitor.simulated if monitor.sim_time is not None else (
                 time.monotonic() - started)
             if args.duration and elapsed >= args.duration:
                 break

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -131,6 +132,128 @@ def test_plain_run_exits_0_summarises_and_publishes_a_mode_within_5_s(ros_contex
     assert probe.first_mode is not None, f"no /petcat/mode during the run:\n{output}"
     first_mode_s = probe.first_mode[0] - started
     assert first_mode_s <= 5.0, f"first /petcat/mode {first_mode_s:.1f} s after start"
+
+
+SUMMARY_SIMULATED = re.compile(r"simulated ([0-9.]+) s in ([0-9.]+) s wall "
+                               r"\(real-time factor ([0-9.]+)\)")
+SUMMARY_MODES = re.compile(r"([A-Z]+) x(\d+) \((\d+) s\)")
+STATUS_TIME = re.compile(r"^\[petcat\] t=\s*([0-9.]+)s", re.MULTILINE)
+
+
+class ExtraParticipant:
+    """What a user does from another terminal while the cat runs (the ROS 2 CLI's daemon,
+    ``ros2 topic echo``, ``ros2 param set``): a node that joins mid-run, listens to
+    /petcat/mode and /clock, forces a mode through the brain's parameter service, and, like
+    a second clock source (a replay, ``ros2 topic pub /clock``, a stray sim), publishes old
+    and far-ahead /clock stamps."""
+
+    def __init__(self, context) -> None:
+        import rclpy
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        self.node = rclpy.create_node("test_bringup_extra_participant", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.sim: float | None = None
+        self.modes: list[str] = []
+        self.forced: object | None = None
+        self.strays_sent = 0
+        self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.SENSOR)
+        self.node.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
+        self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        self.params = self.node.create_client(SetParameters, "/brain/set_parameters")
+
+    def _on_clock(self, msg) -> None:
+        t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self.sim is None or self.sim < t <= self.sim + 2.0:  # not our own strays
+            self.sim = t
+
+    def _on_mode(self, msg) -> None:
+        self.modes.append(msg.data)
+
+    def publish_stray(self, t: float) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = int(t), int(round((t % 1.0) * 1e9)) % 1_000_000_000
+        self.clock_pub.publish(msg)
+        self.strays_sent += 1
+
+    def force_mode(self, mode: str) -> None:
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=mode)
+        request = SetParameters.Request(parameters=[Parameter(name="forced_mode", value=value)])
+        self.forced = self.params.call_async(request)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def test_the_summary_matches_the_run_with_another_participant_on_the_graph(
+        ros_context, tmp_path) -> None:
+    """Regression: with other participants on the graph the summary once said "simulated
+    17.4 s in 97.4 s wall" and "EXPLORING x1 (0 s)" for a 90 s run whose status line
+    reached 89.6 s. The summary's time comes from the same clock steps as the status line
+    and the per-mode times, and stray /clock stamps move none of them."""
+    duration = 14.0
+    out = tmp_path / "run_all.out"
+    extra = ExtraParticipant(ros_context)
+    with open(out, "w") as stdout:
+        proc = subprocess.Popen([*RUN_ALL, "--duration", str(duration), "--seed", "2032"],
+                                cwd=REPO, stdout=stdout, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 90
+        while proc.poll() is None and time.monotonic() < deadline:
+            extra.spin(0.05)
+            sim = extra.sim
+            if sim is None or sim < 3.0:
+                continue
+            if extra.forced is None and extra.params.service_is_ready():
+                extra.force_mode("PLAYING")
+            if extra.strays_sent < 60 and sim < duration - 3.0:
+                # old stamps (a held sim at 0, an out-of-order message) and one far ahead
+                extra.publish_stray(0.0 if extra.strays_sent % 3 else sim - 1.0)
+                if extra.strays_sent % 20 == 1:
+                    extra.publish_stray(sim + 500.0)
+        code = proc.wait(timeout=30)
+    finally:
+        stop_processes([proc], RUN_ALL_GRACE)
+        extra.close()
+    text = out.read_text()
+    assert code == 0, text
+    assert extra.forced is not None and extra.forced.done(), f"forced_mode never set\n{text}"
+    assert extra.strays_sent >= 20, f"only {extra.strays_sent} stray stamps sent\n{text}"
+    simulated_m = SUMMARY_SIMULATED.search(text)
+    assert simulated_m is not None, text
+    simulated, _wall, rtf = map(float, simulated_m.groups())
+    # run_all stops at the first /clock at or past the duration (250 Hz state, realtime)
+    assert duration <= simulated <= duration + 0.5, text
+    status_times = [float(t) for t in STATUS_TIME.findall(text)]
+    assert status_times and max(status_times) <= simulated, text
+    # A stamp 500 s ahead would have shown in the status line or ended the run at once.
+    assert max(status_times) >= duration - 2.0, text
+    assert "ignored" in text, f"the stray /clock stamps were not recognised\n{text}"
+    modes = {m: (int(n), int(s)) for m, n, s in SUMMARY_MODES.findall(text)}
+    assert "PLAYING" in modes, text
+    assert set(extra.modes) <= set(modes), (extra.modes, text)
+    # Per-mode times add up to the simulated time: each is rounded to 1 s, and the monitor
+    # may hear the first /clock a little late (counted from 0 in the total, not per mode).
+    total = sum(s for _n, s in modes.values())
+    assert simulated - 3.0 - 0.5 * len(modes) <= total <= simulated + 0.5 * len(modes), text
+    assert all(s > 0 for _n, s in modes.values()), text
+    # realtime: the factor is ~1, whatever the strays said
+    assert 0.5 <= rtf <= 1.5, text
 
 
 def test_recorded_and_filmed_run(ros_context, tmp_path) -> None:
