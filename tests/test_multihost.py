@@ -305,7 +305,8 @@ def probe_main(argv: list[str]) -> int:
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("--seconds", type=float, default=30.0, help="listen at most this long")
     p.add_argument("--want-modes", type=int, default=0,
-                   help="stop early once this many distinct modes and a skills report came")
+                   help="stop early once this many distinct modes came and the reports "
+                        "show the executor and the sim running on the brain's requests")
     p.add_argument("--walk-to", type=float, nargs=2, default=None, metavar=("X", "Y"),
                    help="once the executor drives the sim: reset the sim to its standing "
                         "pose, then request walk to this goal (odom) once a second")
@@ -387,9 +388,21 @@ def probe_main(argv: list[str]) -> int:
         skill_pub.publish(codec.encode_skill(SkillId.WALK))
         goal_pub.publish(codec.encode_point(np.array([*args.walk_to, 0.0]), 0.0))
 
+    def count(status: str, key: str) -> int:
+        report = seen["status"].get(status)
+        return int(report["values"].get(key, "0")) if report else 0
+
+    def graph_ran() -> bool:
+        """What the test asserts, seen in the reports (1 Hz each): wait for it, not for a
+        fixed time, since discovery across the link takes a varying few seconds."""
+        return (len(set(seen["modes"])) >= args.want_modes
+                and count("skill_executor", "skill_requests") > 0
+                and count("skill_executor", "ticks") > 100
+                and count("petcat_sim: sim", "commands_accepted") > 100
+                and "brain" in seen["status"] and len(odom) > 100)
+
     def satisfied() -> bool:
-        if args.want_modes and not (len(set(seen["modes"])) >= args.want_modes
-                                    and "skill_executor" in seen["status"]):
+        if args.want_modes and not graph_ran():
             return False
         if args.want_distance and distance() < args.want_distance:
             return False
