@@ -442,8 +442,14 @@ def window_metrics(before: dict, after: dict, probe: Probe,
 
     sim, skills, brain = "petcat_sim", "skill_executor", "brain"
     t0, t1 = _value(before[sim], "sim_time"), _value(after[sim], "sim_time")
+    # The sim's and the executor's 1 Hz reports are not taken at one instant: their
+    # counters cover windows whose ends differ by this many sim seconds (both are stamped
+    # in sim time), more when a loaded machine delays a report.
+    skew = (abs(before[sim].stamp - before[skills].stamp)
+            + abs(after[sim].stamp - after[skills].stamp))
     return {
         "sim_s": t1 - t0,
+        "report_skew_s": skew,
         "sim_commands_accepted": delta(sim, "commands_accepted"),
         "executor_commands_published": delta(skills, "commands_published"),
         "executor_ticks": delta(skills, "ticks"),
@@ -476,9 +482,12 @@ def behaviour_checks(fuzzed: dict[str, float], clock: str) -> list[dict[str, obj
         # Nothing extra accepted (commands in flight at a report make a few of slack). In
         # lockstep the sim steps several times real time, and the nodes' reports are up to
         # a second apart: their counters cannot be compared; the wire check below still is.
-        checks.append(("sim commands accepted <= executor commands published + 3",
-                       m["sim_commands_accepted"], m["executor_commands_published"] + 3,
-                       m["sim_commands_accepted"] <= m["executor_commands_published"] + 3))
+        # The two counters' windows differ by the reports' skew: the executor publishes
+        # 50 commands per sim second of it.
+        slack = 3 + math.ceil(CONTROL_RATE_HZ * m.get("report_skew_s", 0.0))
+        checks.append(("sim commands accepted <= executor commands published (+ skew)",
+                       m["sim_commands_accepted"], m["executor_commands_published"] + slack,
+                       m["sim_commands_accepted"] <= m["executor_commands_published"] + slack))
     checks += [
         ("executor skill requests = brain skill messages (+-2)", m["executor_skill_requests"],
          m["brain_skill_messages"],
