@@ -70,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     count = 1 if args.once else args.count
     os.environ.setdefault("ROS_DOMAIN_ID", "42")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from petcat_msgs_py.transport import use_loopback_transport
 
+    use_loopback_transport()
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 

@@ -27,6 +27,7 @@ sys.path.insert(0, str(REPO))
 from bringup import node_config  # noqa: E402
 from bringup.monitor import Monitor  # noqa: E402
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
+from petcat_msgs_py import transport  # noqa: E402
 from petcat_msgs_py.params import ConfigError  # noqa: E402
 from petcat_msgs_py.realtime import MAX_PRIORITY  # noqa: E402
 
@@ -165,8 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
     os.environ["PYTHONPATH"] = os.pathsep.join(
         [str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])
-    print(f"[run_all] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} discovery="
-          f"{os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}; watch with: "
+    # Before the monitor joins DDS; every node started below inherits it.
+    local = transport.use_loopback_transport()
+    discovery = "LOCALHOST" if local else os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    print(f"[run_all] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} discovery={discovery} "
+          f"({transport.describe()}); watch with: "
           f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} python bringup/echo.py /petcat/mode")
 
     stop_requested = {"signal": None}

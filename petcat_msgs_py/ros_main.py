@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from petcat_msgs_py.params import ConfigError
+from petcat_msgs_py.transport import use_loopback_transport
 
 N = TypeVar("N", bound=Node)
 
@@ -68,6 +69,7 @@ def run_node(
 
     stop_signal = StopSignal()
     stop_signal.install()
+    use_loopback_transport()  # default local mode: nothing listens beyond 127.0.0.1
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: N | None = None
     executor = None

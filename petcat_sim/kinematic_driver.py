@@ -364,6 +364,9 @@ def main(args: list[str] | None = None) -> int:
     """Run the driver until its duration elapses or it is interrupted; exit status."""
     from rclpy.experimental import EventsExecutor
 
+    from petcat_msgs_py.transport import use_loopback_transport
+
+    use_loopback_transport()
     rclpy.init(args=args)
     node: KinematicDriverNode | None = None
     try:

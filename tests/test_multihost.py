@@ -275,6 +275,48 @@ def test_localhost_discovery_keeps_the_hosts_apart(hosts, tmp_path):
     assert rx < 50_000, f"{rx} bytes crossed the link\n{context}"
 
 
+def test_a_sender_on_the_other_host_cannot_reach_a_default_graph(hosts, tmp_path):
+    """The robot runs as by default (nothing set): its nodes listen on loopback only. A
+    sender on the workstation aims unicast discovery straight at the robot's address
+    (static peers, what an attacker on the LAN would do) and publishes walk requests and
+    /cmd_vel: no subscriber ever matches, and the executor, read from the robot side,
+    accepted none of it. (Before the loopback transport its sockets were bound to every
+    interface and this unicast was obeyed.)"""
+    robot = _robot_nodes(hosts, "localhost")
+    sup = _graph(tmp_path, robot)
+    injected, report, logs = None, None, ""
+    try:
+        time.sleep(3.0)  # the nodes are up on their side
+        inject = [*hosts.exec_prefix(hosts.workstation), sys.executable,
+                  str(pathlib.Path(__file__)), "inject", "--out", str(tmp_path / "inject.json"),
+                  "--seconds", "12"]
+        env = {**os.environ, **_discovery_env("static_peers", hosts.robot_ip),
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "PYTHONPATH": str(REPO)}
+        sender = subprocess.Popen(inject, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        # Meanwhile, on the robot: what did the executor accept? (default environment)
+        probe = _node(hosts, hosts.robot, "probe",
+                      [str(pathlib.Path(__file__)), "probe", "--out",
+                       str(tmp_path / "probe.json"), "--seconds", "14"], "localhost")
+        done = subprocess.run(probe.argv, env={**os.environ, **probe.env}, cwd=REPO,
+                              capture_output=True, text=True, timeout=60)
+        sender_out = sender.communicate(timeout=60)[0]
+        assert sender.returncode == 0 and done.returncode == 0, (sender_out, done.stdout
+                                                                  + done.stderr)
+        injected = json.loads((tmp_path / "inject.json").read_text())
+        report = json.loads((tmp_path / "probe.json").read_text())
+    finally:
+        logs = _stop(sup, tmp_path)
+    context = f"injector {injected}\nprobe {json.dumps(report, indent=1)[:3000]}\n{logs}"
+    assert injected["sent"] > 50, context
+    assert injected["matched"] == {"skill": 0, "cmd_vel": 0}, context
+    skills = report["status"].get("skill_executor")
+    assert skills is not None, f"the robot-side probe must hear its own executor\n{context}"
+    assert int(skills["values"]["ticks"]) > 100, context  # it ran all along
+    assert int(skills["values"].get("skill_requests", "0")) == 0, context
+    assert int(skills["values"].get("cmd_vel", "0")) == 0, context
+
+
 def test_the_cat_walks_on_commands_from_the_other_host(hosts, tmp_path):
     from petcat_msgs_py.manifest import ModelIntegrityError, verified_path
 
@@ -441,7 +483,48 @@ def probe_main(argv: list[str]) -> int:
     return 0
 
 
+def inject_main(argv: list[str]) -> int:
+    """From the other host: publish walk requests and /cmd_vel at a peer for a while; write
+    how many of the graph's subscribers ever matched (JSON)."""
+    p = argparse.ArgumentParser(prog="test_multihost.py inject", description=inject_main.__doc__)
+    p.add_argument("--out", type=pathlib.Path, required=True)
+    p.add_argument("--seconds", type=float, default=10.0)
+    args = p.parse_args(argv)
+
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import UInt8
+
+    from petcat_msgs_py import codec, qos, topics
+    from petcat_msgs_py.types import SkillId
+
+    rclpy.init()
+    node = rclpy.create_node("multihost_injector")
+    skill_pub = node.create_publisher(UInt8, topics.SKILL, qos.DECISION)
+    cmd_pub = node.create_publisher(Twist, topics.CMD_VEL, qos.DECISION)
+    matched = {"skill": 0, "cmd_vel": 0}
+    sent = 0
+    start = time.monotonic()
+    try:
+        while time.monotonic() - start < args.seconds:
+            skill_pub.publish(codec.encode_skill(SkillId.WALK))
+            twist = Twist()
+            twist.linear.x = 0.5
+            cmd_pub.publish(twist)
+            sent += 1
+            matched["skill"] = max(matched["skill"], skill_pub.get_subscription_count())
+            matched["cmd_vel"] = max(matched["cmd_vel"], cmd_pub.get_subscription_count())
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    args.out.write_text(json.dumps({"sent": sent, "matched": matched}))
+    return 0
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["probe"]:
         sys.exit(probe_main(sys.argv[2:]))
-    sys.exit(f"usage: {sys.argv[0]} probe --help (the test itself runs under pytest)")
+    if sys.argv[1:2] == ["inject"]:
+        sys.exit(inject_main(sys.argv[2:]))
+    sys.exit(f"usage: {sys.argv[0]} probe|inject --help (the test itself runs under pytest)")
