@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     clock: list[tuple[int, float]] = []  # (wall ns, sim s)
     tick_states: list[tuple[int, int]] = []
     commands: list[tuple[int, int]] = []  # (source ts, received ts)
-    seen = {"mode": False}
+    seen = {"mode": False, "command": False}
 
     def on_clock(msg: Clock) -> None:
         if rec["on"]:
@@ -155,6 +155,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
             tick_states.append((stamp, info["source_timestamp"]))
 
     def on_command(_data: bytes, info: dict) -> None:
+        seen["command"] = True
         if rec["on"]:
             commands.append((info["source_timestamp"], info["received_timestamp"]))
 
@@ -176,9 +177,15 @@ def run(args: argparse.Namespace) -> dict[str, object]:
 
     pids: dict[str, int] = {}
     try:
-        spin_until(time.monotonic() + 90, lambda: seen["mode"])
-        if not seen["mode"]:
-            raise RuntimeError("no /petcat/mode within 90 s: the graph did not come up")
+        # Up = the brain's mode and the executor's commands both heard here: discovery of
+        # this listener by each node takes its own few seconds on a loaded machine (a 4 s
+        # window once began before any command had reached it).
+        spin_until(time.monotonic() + 90, lambda: seen["mode"] and seen["command"])
+        if not (seen["mode"] and seen["command"]):
+            missing = " and ".join(k for k, v in (("/petcat/mode", seen["mode"]),
+                                                  (topics.MOTOR_COMMAND, seen["command"]))
+                                   if not v)
+            raise RuntimeError(f"no {missing} within 90 s: the graph did not come up")
         spin_until(time.monotonic() + args.warmup)
         pids = node_pids(proc.pid)
         cpu0 = {n: measure.cpu_seconds(p) for n, p in pids.items()}
