@@ -63,10 +63,15 @@ def _child_environment(monkeypatch, tmp_path: pathlib.Path, **env: str) -> dict[
         monkeypatch.delenv(name, raising=False)
     for name, value in env.items():
         monkeypatch.setenv(name, value)
-    # run_all.main sets these for its children; monkeypatch puts them back afterwards.
-    monkeypatch.setenv("PYTHONPATH", os.environ.get("PYTHONPATH", ""))
-    monkeypatch.setenv("PYTHONUNBUFFERED", "1")
-    assert run_all.main(["--duration", "1.5", "--quiet"]) == 0
+    # run_all.main sets variables for its children in this process's environment (the
+    # domain, the loopback transport, PYTHONPATH): put it back whole afterwards, or later
+    # tests would start their nodes on the loopback transport even when they ask for SUBNET.
+    saved = dict(os.environ)
+    try:
+        assert run_all.main(["--duration", "1.5", "--quiet"]) == 0
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
     assert out.exists(), "the child run_all started never wrote its environment"
     return json.loads(out.read_text())
 
@@ -100,6 +105,8 @@ def test_what_the_user_sets_is_kept(monkeypatch, tmp_path, env):
     assert got["ROS_DOMAIN_ID"] == env.get("ROS_DOMAIN_ID", run_all.DEFAULT_DOMAIN_ID)
     assert transport.MARKER not in got  # the network setups keep Fast DDS's own transports
     assert not any(v in got for v in transport.PROFILE_VARIABLES)
+    # and nothing of run_all's choice stays behind in this process for later tests
+    assert transport.MARKER not in os.environ
 
 
 def test_a_profile_of_the_users_own_is_kept(monkeypatch, tmp_path):

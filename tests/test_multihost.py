@@ -173,9 +173,16 @@ def _discovery_env(mode: str, peer: str) -> dict[str, str]:
     raise ValueError(mode)
 
 
+#: A transport choice inherited from this process (a parent petcat process sets them) must
+#: not decide the discovery setting under test.
+NO_INHERITED_TRANSPORT = {"PETCAT_DDS_TRANSPORT": "", "FASTRTPS_DEFAULT_PROFILES_FILE": "",
+                          "FASTDDS_DEFAULT_PROFILES_FILE": ""}
+
+
 def _node(hosts: HostPair, ns: str, name: str, argv: list[str], mode: str) -> NodeSpec:
     peer = hosts.robot_ip if ns == hosts.workstation else hosts.workstation_ip
-    env = {**_discovery_env(mode, peer), "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(REPO)}
+    env = {**NO_INHERITED_TRANSPORT, **_discovery_env(mode, peer), "PYTHONUNBUFFERED": "1",
+           "PYTHONPATH": str(REPO)}
     return NodeSpec(name, [*hosts.exec_prefix(ns), sys.executable, *argv], env=env,
                     respawn=False)
 
@@ -290,7 +297,8 @@ def test_a_sender_on_the_other_host_cannot_reach_a_default_graph(hosts, tmp_path
         inject = [*hosts.exec_prefix(hosts.workstation), sys.executable,
                   str(pathlib.Path(__file__)), "inject", "--out", str(tmp_path / "inject.json"),
                   "--seconds", "12"]
-        env = {**os.environ, **_discovery_env("static_peers", hosts.robot_ip),
+        env = {**os.environ, **NO_INHERITED_TRANSPORT,
+               **_discovery_env("static_peers", hosts.robot_ip),
                "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "PYTHONPATH": str(REPO)}
         sender = subprocess.Popen(inject, env=env, cwd=REPO, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True)

@@ -232,9 +232,19 @@ class TestRealtime:
         released = probe.next_diagnostics(every=sender)
         assert released.values["watchdog_engaged"] == "false", released
         assert float(released.values["watchdog_released_at"]) > engaged
-        recent = [(np.array(m.position), np.array(m.velocity), np.array(m.effort))
-                  for _, m in probe.received[topics.JOINT_STATES][-20:]]
-        assert np.mean([np.abs(e - HOLD.torque(q, dq)).max() for q, dq, e in recent]) < 0.5
+
+        def hold_residual() -> float:
+            recent = [(np.array(m.position), np.array(m.velocity), np.array(m.effort))
+                      for _, m in probe.received[topics.JOINT_STATES][-20:]]
+            if len(recent) < 20:
+                return float("inf")
+            return float(np.mean([np.abs(e - HOLD.torque(q, dq)).max() for q, dq, e in recent]))
+
+        # The efforts follow the hold law again. Waited for, not sampled once: should this
+        # process's 50 Hz sender stall for 100 ms (a loaded machine), the watchdog rightly
+        # damps again until the next command, and the last states show that (seen once).
+        probe.spin_until(lambda: hold_residual() < 0.5, 5.0, "efforts on the hold law again",
+                         every=sender)
 
     def test_bad_commands_are_rejected_counted_and_survived(self, realtime_sim, probe_factory):
         probe = probe_factory(realtime_sim)
