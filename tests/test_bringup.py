@@ -71,32 +71,41 @@ def alive(pids: set[int]) -> set[int]:
     return out
 
 
-class ModeProbe:
-    """Listens for the first /petcat/mode (latched) in its own context."""
+class ProbeNode:
+    """A test-side node in its own context, spun by hand in bounded steps."""
 
-    def __init__(self, context) -> None:
+    def __init__(self, context, name: str, step: float = 0.02) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from std_msgs.msg import String
 
-        self.node = rclpy.create_node("test_bringup_probe", context=context)
-        self.first_mode: tuple[float, str] | None = None
-        self.node.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
+        self.node = rclpy.create_node(name, context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-
-    def _on_mode(self, msg) -> None:
-        if self.first_mode is None:
-            self.first_mode = (time.monotonic(), msg.data)
+        self.step = step
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_once(timeout_sec=self.step)
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+class ModeProbe(ProbeNode):
+    """Listens for the first /petcat/mode (latched)."""
+
+    def __init__(self, context) -> None:
+        from std_msgs.msg import String
+
+        super().__init__(context, "test_bringup_probe")
+        self.first_mode: tuple[float, str] | None = None
+        self.node.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
+
+    def _on_mode(self, msg) -> None:
+        if self.first_mode is None:
+            self.first_mode = (time.monotonic(), msg.data)
 
 
 def _watch(proc: subprocess.Popen, probe: ModeProbe, timeout: float) -> set[int]:
@@ -139,7 +148,7 @@ SUMMARY_MODES = re.compile(r"([A-Z]+) x(\d+) \((\d+) s\)")
 STATUS_TIME = re.compile(r"^\[petcat\] t=\s*([0-9.]+)s", re.MULTILINE)
 
 
-class ExtraParticipant:
+class ExtraParticipant(ProbeNode):
     """What a user does from another terminal while the cat runs (the ROS 2 CLI's daemon,
     ``ros2 topic echo``, ``ros2 param set``): a node that joins mid-run, listens to
     /petcat/mode and /clock, forces a mode through the brain's parameter service, and, like
@@ -147,15 +156,11 @@ class ExtraParticipant:
     and far-ahead /clock stamps."""
 
     def __init__(self, context) -> None:
-        import rclpy
         from rcl_interfaces.srv import SetParameters
-        from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import String
 
-        self.node = rclpy.create_node("test_bringup_extra_participant", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
+        super().__init__(context, "test_bringup_extra_participant", step=0.01)
         self.sim: float | None = None
         self.modes: list[str] = []
         self.forced: object | None = None
@@ -188,15 +193,6 @@ class ExtraParticipant:
         value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=mode)
         request = SetParameters.Request(parameters=[Parameter(name="forced_mode", value=value)])
         self.forced = self.params.call_async(request)
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
 
 
 def test_the_summary_matches_the_run_with_another_participant_on_the_graph(
@@ -329,12 +325,11 @@ def test_lockstep_run_holds_sim_time_until_the_brain_has_loaded(ros_context, tmp
     """Lockstep time moves with the executor's commands: run_all starts the executor only
     once the brain has loaded its models, so the first decision comes within the brain's
     first decision period (1.5-4 s) of sim time instead of after ~20 s of standing."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import UInt8
 
-    node = rclpy.create_node("test_bringup_lockstep_probe", context=ros_context)
+    probe = ProbeNode(ros_context, "test_bringup_lockstep_probe", step=0.05)
+    node = probe.node
     state: dict[str, float | None] = {"sim": None, "first_skill": None}
 
     def on_clock(msg) -> None:
@@ -346,20 +341,17 @@ def test_lockstep_run_holds_sim_time_until_the_brain_has_loaded(ros_context, tmp
 
     node.create_subscription(Clock, topics.CLOCK, on_clock, qos.SENSOR)
     node.create_subscription(UInt8, topics.SKILL, on_skill, qos.DECISION)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
     proc = subprocess.Popen([*RUN_ALL, "--clock", "lockstep", "--duration", "12", "--seed", "1",
                              "--quiet", "--log-dir", str(tmp_path)], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
+            probe.spin(0.05)
         output = proc.communicate(timeout=30)[0]
     finally:
         stop_processes([proc], RUN_ALL_GRACE)
-        executor.shutdown()
-        node.destroy_node()
+        probe.close()
     assert proc.returncode == 0, output
     assert "brain models loaded after" in output, output
     assert state["first_skill"] is not None, f"no /petcat/skill during the run:\n{output}"
