@@ -27,6 +27,14 @@ _THIGH_RANGE = (-0.686, 4.501)
 _CALF_RANGE = (-2.818, -0.888)
 JOINT_LOWER = np.array([_HIP_RANGE[0], _THIGH_RANGE[0], _CALF_RANGE[0]] * 4)
 JOINT_UPPER = np.array([_HIP_RANGE[1], _THIGH_RANGE[1], _CALF_RANGE[1]] * 4)
+# The range a real Go1 may be commanded to (docs/real_go1.md, "Limits to enforce on
+# hardware"): the intersection of the contract's range above and the Unitree SDK's
+# (go1_const.h: hip +-1.047, thigh -0.663..2.966, calf -2.721..-0.837).
+_HIP_ENFORCE = (-0.863, 0.863)
+_THIGH_ENFORCE = (-0.663, 2.966)
+_CALF_ENFORCE = (-2.721, -0.888)
+ENFORCE_LOWER = np.array([_HIP_ENFORCE[0], _THIGH_ENFORCE[0], _CALF_ENFORCE[0]] * 4)
+ENFORCE_UPPER = np.array([_HIP_ENFORCE[1], _THIGH_ENFORCE[1], _CALF_ENFORCE[1]] * 4)
 EFFORT_LIMIT = np.array([23.7, 23.7, 35.55] * 4)
 # Go1 motors reach about 30 rad/s at the joint; commanded velocities beyond that are bogus.
 VELOCITY_LIMIT = np.array([30.1, 30.1, 20.0] * 4)
@@ -54,6 +62,12 @@ TEACHER_KP = 35.0
 
 # The IMU sits off the trunk origin, unrotated (so imu_link and base_link share axes).
 IMU_OFFSET = np.array([-0.01592, -0.06659, -0.00617])
+
+
+def outside_enforce_range(q: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
+    """Per joint: True where a target lies outside the range a real Go1 may be sent."""
+    q = np.asarray(q, dtype=np.float64)
+    return (q < ENFORCE_LOWER - tolerance) | (q > ENFORCE_UPPER + tolerance)
 
 
 def leg_joint_index(leg: str, kind: str) -> int:

@@ -24,6 +24,13 @@ What the core guarantees, tick by tick:
   ``decision_timeout`` (robot-state) seconds a requested ``walk`` gives way to ``stay`` until
   the next request, once it has arrived at its goal (or has none), and after three times as
   long in any case (an unreachable goal): a dead brain must not leave the robot walking.
+- **Walk stops before it hands over.** Switching away from ``walk`` (to any skill but
+  ``get_up``) first runs the walk policy at a zero command until the joints are still
+  (``WIND_DOWN_JOINT_SPEED`` for ``WIND_DOWN_STILL_TICKS``; at most ``WIND_DOWN_MAX_TICKS``):
+  the policy brings the swinging feet down and stops the trunk in about 0.3 s, so ``stay``,
+  ``crouch`` and ``lie_belly`` start from a four-footed stance instead of freezing a
+  mid-stride one (which fell: 13 of 16 falls in two 600 s lives came right after walk ->
+  stay). A walk request during the wind-down resumes walking.
 - **Collapsed, then asked to stand.** A ``stay`` or ``walk`` request while the legs are
   folded under the trunk, where no skill of this executor put them (the robot's watchdog
   damped it while the executor was down or the state stale), runs ``get_up`` first.
@@ -70,6 +77,13 @@ WALK_TO_GOAL_FACTOR = 3.0
 #: Thigh and calf joints all within this (rad) of BELLY_POSE: the legs are folded under a
 #: trunk that lies on the floor (a damped collapse ends there; crouch stays above 0.3 rad).
 FOLDED_TOLERANCE = 0.3
+#: Wind-down after walk: every joint slower than this (rad/s) counts as still ...
+WIND_DOWN_JOINT_SPEED = 0.5
+#: ... for this many consecutive ticks (the policy's feet are then all on the floor) ...
+WIND_DOWN_STILL_TICKS = 3
+#: ... and the hand-over happens after this many ticks whatever the joints do (1 s).
+WIND_DOWN_MAX_TICKS = 50
+_STOP = np.zeros(3)
 _THIGH_CALF = np.array([i % 3 != 0 for i in range(robot.NUM_JOINTS)])
 
 
@@ -96,6 +110,8 @@ class ExecutorStats:
     skill_failures: int = 0
     decision_timeouts: int = 0
     collapse_get_ups: int = 0
+    wind_downs: int = 0
+    wind_down_timeouts: int = 0
     policy_missing: dict[str, str] = field(default_factory=dict)
 
 
@@ -152,6 +168,8 @@ class SkillExecutorCore:
         self._requested_at: float | None = None  # robot-state time of the last request
         self._walk_timed_out = False
         self._lowered_by_skill = False  # a skill here (lie_belly, crouch) lowered the trunk
+        self._wind_down_ticks: int | None = None  # ticks into a walk wind-down, if any
+        self._still_ticks = 0
 
     # ------------------------------------------------------------------ inputs
     def request_skill(self, value: int | SkillId) -> SkillId:
@@ -240,6 +258,8 @@ class SkillExecutorCore:
             "skill_failures": str(st.skill_failures),
             "decision_timeouts": str(st.decision_timeouts),
             "collapse_get_ups": str(st.collapse_get_ups),
+            "wind_downs": str(st.wind_downs),
+            "wind_down_timeouts": str(st.wind_down_timeouts),
         }
         for skill, why in st.policy_missing.items():
             values[f"policy_missing.{skill}"] = why
@@ -251,6 +271,8 @@ class SkillExecutorCore:
         return DAMPING if self.active is None or self._stale else self.active.name
 
     def _context(self, now: float) -> SkillContext:
+        if self._wind_down_ticks is not None:  # walk winding down: stand still, no goal
+            return SkillContext(now=now, cmd_vel=_STOP, cmd_vel_age=0.0, mode=self.mode)
         return SkillContext(
             now=now,
             goal_xy=self.goal_xy,
@@ -305,6 +327,7 @@ class SkillExecutorCore:
         return self._skills.get(skill, self.stay)
 
     def _switch(self, skill: Skill, state: RobotState) -> None:
+        self._wind_down_ticks = None
         self.blender.start(state.joints.position, state.joints.effort)
         skill.activate(state)
         self.active = skill
@@ -395,8 +418,29 @@ class SkillExecutorCore:
         if requested == SkillId.WALK and not self._walk_allowed(state):
             requested = SkillId.STAY
         wanted = self._resolve(requested)
-        if wanted is not self.active:
+        if wanted is self.active:
+            self._wind_down_ticks = None  # walk asked for again while winding down
+        elif self._winding_down(state):
+            return
+        else:
             self._switch(wanted, state)
+
+    def _winding_down(self, state: RobotState) -> bool:
+        """True while a walk that is being left should keep running (at a zero command)."""
+        if self.active is None or self.active.name != SkillId.WALK.skill_name:
+            return False
+        if self._wind_down_ticks is None:
+            self._wind_down_ticks, self._still_ticks = 0, 0
+            self.stats.wind_downs += 1
+        still = bool(np.max(np.abs(state.joints.velocity)) < WIND_DOWN_JOINT_SPEED)
+        self._still_ticks = self._still_ticks + 1 if still else 0
+        if self._still_ticks >= WIND_DOWN_STILL_TICKS:
+            return False
+        if self._wind_down_ticks >= WIND_DOWN_MAX_TICKS:
+            self.stats.wind_down_timeouts += 1
+            return False
+        self._wind_down_ticks += 1
+        return True
 
     def _damping(self, now: float, age: float) -> ExecutorOutput:
         self.stats.stale_ticks += 1

@@ -21,18 +21,15 @@ import json
 import pathlib
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
-from petcat_sim.physics import PhysicsCore
+from petcat_msgs_py.types import RobotState, SkillId
 from petcat_skills import keyframes
 from petcat_skills.cli import parse_dataclass_args
-from petcat_skills.executor import SkillExecutorCore
-from petcat_skills.skills.base import PoseRamp
+from petcat_skills.rig import SkillRig
 
 # Targets of issue 3.
 LIE_MAX_HEIGHT = 0.10
@@ -64,51 +61,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
     return parse_dataclass_args(Args, argv, __doc__.split("\n")[0])
 
 
-# ---------------------------------------------------------------------- driving
-class Rig:
-    """The physics core and an executor core, ticked together like the lockstep graph."""
-
-    def __init__(
-        self, scene: str, make_executor: Callable[[], SkillExecutorCore] = SkillExecutorCore
-    ) -> None:
-        self.physics = PhysicsCore(scene=scene)
-        self.make_executor = make_executor
-        self.executor = make_executor()
-        self.state: RobotState = self.physics.state()
-
-    def fresh_executor(self) -> SkillExecutorCore:
-        self.executor = self.make_executor()
-        return self.executor
-
-    def tick(self) -> tuple[RobotState, str]:
-        ex, ph = self.executor, self.physics
-        ex.update_state(self.state, ph.time)
-        out = ex.tick(ph.time)
-        self.state = ph.step_control(out.command)
-        return self.state, out.active_skill
-
-    def drive(self, cmd: MotorCommand, ticks: int) -> None:
-        for _ in range(ticks):
-            self.state = self.physics.step_control(cmd)
-
-    def ramp_to(self, pose: np.ndarray, ticks: int, hold: int, kp: float = 80.0) -> None:
-        ramp = PoseRamp(self.state.joints.position, pose, ticks, kp, 2.0)
-        for t in range(ticks + hold):
-            self.state = self.physics.step_control(ramp.command(t))
-
-    def stand(self) -> None:
-        """Standing in the home pose, settled under a stiff hold (1 s)."""
-        self.state = self.physics.reset("home")
-        self.drive(MotorCommand.create(robot.HOME_POSE, kp=80.0, kd=2.0), 50)
-
-
 def is_standing(state: RobotState) -> bool:
     return bool(state.base.position[2] >= STAND_HEIGHT
                 and state.projected_gravity[2] < STAND_GRAVITY_Z)
 
 
 # ---------------------------------------------------------------------- lie_belly
-def eval_lie_belly(rig: Rig) -> dict:
+def eval_lie_belly(rig: SkillRig) -> dict:
     rig.stand()
     ex = rig.fresh_executor()
     ex.request_skill(SkillId.LIE_BELLY)
@@ -139,7 +98,7 @@ def eval_lie_belly(rig: Rig) -> dict:
 
 
 # ---------------------------------------------------------------------- stay
-def eval_stay(rig: Rig, start: str) -> dict:
+def eval_stay(rig: SkillRig, start: str) -> dict:
     rig.stand()
     if start == "after get_up":
         # The executor's own path to standing: get_up (tuck, stand) hands back to stay.
@@ -186,7 +145,7 @@ def posture(gravity: np.ndarray) -> str:
     return "side"
 
 
-def eval_get_up_once(rig: Rig, rng: np.random.Generator) -> dict:
+def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
     s0 = rig.physics.reset_fallen(rng)
     rig.state = s0
     ex = rig.fresh_executor()
@@ -221,7 +180,7 @@ def eval_get_up_once(rig: Rig, rng: np.random.Generator) -> dict:
     }
 
 
-def eval_get_up(rig: Rig, n: int, seed: int) -> dict:
+def eval_get_up(rig: SkillRig, n: int, seed: int) -> dict:
     runs = []
     for i in range(n):
         r = eval_get_up_once(rig, np.random.default_rng([seed, i]))
@@ -258,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"unknown evaluation(s) {sorted(unknown)}; use lie_belly, stay, get_up")
         return 2
-    rig = Rig(args.scene)
+    rig = SkillRig(args.scene)
     report: dict = {"args": asdict(args)}
     rows: list[tuple[str, str, str, bool]] = []
     t0 = time.perf_counter()

@@ -30,11 +30,12 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from eval_skills import Rig, eval_get_up_once  # noqa: E402
+from eval_skills import eval_get_up_once  # noqa: E402
 
 from petcat_skills import keyframes  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
+from petcat_skills.rig import SkillRig  # noqa: E402
 
 FAILURE_WEIGHT = 300.0
 SPEED_WEIGHT = 20.0
@@ -93,7 +94,7 @@ def decode(x: np.ndarray, base: keyframes.GetUpKeyframes) -> keyframes.GetUpKeyf
     return replace(base, **values)
 
 
-def score(rig: Rig, frames: keyframes.GetUpKeyframes, n: int, seed: int) -> dict:
+def score(rig: SkillRig, frames: keyframes.GetUpKeyframes, n: int, seed: int) -> dict:
     rig.make_executor = lambda: SkillExecutorCore(get_up_frames=frames)
     runs = [eval_get_up_once(rig, np.random.default_rng([seed, i])) for i in range(n)]
     times = [r["time_to_stand_s"] for r in runs if r["success"]]
@@ -163,7 +164,7 @@ class CMAES:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    rig = Rig(args.scene)
+    rig = SkillRig(args.scene)
     if args.start not in ("current", "hand_set"):
         print(f"--start {args.start!r}: use 'current' or 'hand_set'")
         return 2

@@ -244,3 +244,43 @@ def test_preloaded_policies_are_used_without_loading_on_request(tmp_path) -> Non
     core = SkillExecutorCore(models_dir=tmp_path, policy_loader=loader)
     assert core.preload_policies() == []
     assert sorted(calls) == ["crouch.pt", "walk.pt"]
+
+
+def _walk_then(loop: Loop, ticks: int, speed: float = 1.0) -> None:
+    loop.ex.request_skill(SkillId.WALK)
+    for _ in range(ticks):
+        loop.ex.set_cmd_vel([speed, 0.0, 0.0], loop.physics.time)
+        loop.tick()
+    assert loop.outputs[-1].active_skill == "walk"
+
+
+@pytest.mark.parametrize("walk_ticks", [61, 74, 88, 103])  # instants across the gait cycle
+def test_leaving_walk_first_stops_on_four_feet_then_stays_standing(physics, walk_ticks):
+    """Regression: stay froze the pose it found, mid-stride a two-legged stance, and the
+    robot fell (13 of 16 falls in two 600 s lives came right after walk -> stay)."""
+    loop = standing_loop(physics)  # the installed models/walk.pt
+    _walk_then(loop, walk_ticks)
+    loop.ex.request_skill(SkillId.STAY)
+    handed = loop.run(60, until=lambda o, s: o.active_skill == "stay")
+    assert handed is not None, "walk never handed over to stay"
+    wind_down = [o.active_skill for o in loop.outputs[-60:]].count("walk")
+    assert wind_down >= 3 and loop.ex.stats.wind_downs == 1
+    assert np.max(np.abs(loop.state.joints.velocity)) < 1.0
+    assert np.all(physics.foot_heights() < 0.03), physics.foot_heights()
+    loop.run(150)
+    assert loop.ex.stats.falls_detected == 0
+    assert loop.outputs[-1].active_skill == "stay"
+    assert loop.state.base.position[2] > 0.25 and loop.state.projected_gravity[2] < -0.95
+    assert np.linalg.norm(loop.state.base.linear_velocity) < 0.05
+
+
+def test_a_walk_request_during_the_wind_down_walks_on(physics):
+    loop = standing_loop(physics)
+    _walk_then(loop, 70, speed=0.5)
+    loop.ex.request_skill(SkillId.STAY)
+    loop.tick()
+    assert loop.outputs[-1].active_skill == "walk"  # winding down
+    x0 = loop.state.base.position[0]
+    _walk_then(loop, 50, speed=0.5)
+    assert all(o.active_skill == "walk" for o in loop.outputs[-51:])
+    assert loop.state.base.position[0] - x0 > 0.3  # walking on, not stopped

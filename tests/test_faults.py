@@ -31,6 +31,7 @@ from petcat_sim.physics import PhysicsCore  # noqa: E402
 from petcat_skills.executor import (  # noqa: E402
     DECISION_TIMEOUT,
     WALK_TO_GOAL_FACTOR,
+    WIND_DOWN_STILL_TICKS,
     SkillExecutorCore,
     is_folded,
 )
@@ -131,8 +132,8 @@ def test_walk_gives_way_to_stay_once_requests_stop(physics, tmp_path):
     loop = _walking_loop(physics, tmp_path, (0.0, 0.0))  # already at the goal
     loop.run(_ticks(DECISION_TIMEOUT) - 2)
     assert loop.outputs[-1].active_skill == "walk"
-    loop.run(4)
-    out = [o for o in loop.outputs[-4:] if o.warnings]
+    loop.run(4 + WIND_DOWN_STILL_TICKS)  # walk stops (joints still for a few ticks) first
+    out = [o for o in loop.outputs[-4 - WIND_DOWN_STILL_TICKS:] if o.warnings]
     assert loop.outputs[-1].active_skill == "stay" and loop.ex.stats.decision_timeouts == 1
     assert out and "is the brain running?" in out[0].warnings[0]
     loop.ex.request_skill(SkillId.WALK)  # the brain is back
@@ -143,7 +144,7 @@ def test_walk_gives_way_to_stay_once_requests_stop(physics, tmp_path):
 def test_the_decision_timeout_is_a_parameter(physics, tmp_path):
     loop = _walking_loop(physics, tmp_path, (0.0, 0.0))
     loop.ex.decision_timeout = 2.0  # what the node's decision_timeout parameter sets
-    loop.run(_ticks(2.0) + 2)
+    loop.run(_ticks(2.0) + 2 + WIND_DOWN_STILL_TICKS)
     assert loop.outputs[-1].active_skill == "stay" and loop.ex.stats.decision_timeouts == 1
 
 
@@ -154,7 +155,7 @@ def test_walk_toward_a_goal_gets_longer_then_stops_too(physics, tmp_path):
     loop.ex.set_cmd_vel([0.0, 0.0, 0.0], physics.time)  # an operator counts as a request
     loop.run(_ticks(WALK_TO_GOAL_FACTOR * DECISION_TIMEOUT) - 5)
     assert loop.outputs[-1].active_skill == "walk"
-    loop.run(10)
+    loop.run(10 + WIND_DOWN_STILL_TICKS)
     assert loop.outputs[-1].active_skill == "stay"
     assert "short of its goal" in " ".join(w for o in loop.outputs for w in o.warnings)
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import pathlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
 from petcat_skills.crouch import env as crouch_env
 from petcat_skills.crouch.env import CrouchEnv, eval_config
+
+if TYPE_CHECKING:
+    from petcat_skills.rig import SkillRig
 
 #: Issue 5's bar.
 HEIGHT_TOLERANCE = 0.02
@@ -180,34 +184,13 @@ def _standing(state: RobotState) -> bool:
                 and state.projected_gravity[2] < STAND_GRAVITY_Z)
 
 
-class _Rig:
-    """PhysicsCore + SkillExecutorCore ticked together, like the lockstep graph."""
-
-    def __init__(self, models_dir: pathlib.Path, scene: str) -> None:
-        from petcat_sim.physics import PhysicsCore
-        from petcat_skills.executor import SkillExecutorCore
-
-        self.physics = PhysicsCore(scene=scene)
-        self.executor = SkillExecutorCore(models_dir=models_dir)
-        self.state = self.physics.reset("home")
-        self.foot_z: list[np.ndarray] = []
-
-    def tick(self) -> str:
-        ex, ph = self.executor, self.physics
-        ex.update_state(self.state, ph.time)
-        out = ex.tick(ph.time)
-        self.state = ph.step_control(out.command)
-        self.foot_z.append(ph.foot_heights())
-        return out.active_skill
-
-
-def _crouch_phase(rig: _Rig, phase: str, height_fn: Callable[[], float]) -> PhaseResult:
+def _crouch_phase(rig: SkillRig, phase: str, height_fn: Callable[[], float]) -> PhaseResult:
     """Run the crouch skill for PHASE_SECONDS from its first tick; check the bar."""
     z, skills, heights = [], [], []
     rig.foot_z = []
     fell = False
     for _ in range(int(round(PHASE_SECONDS / robot.CONTROL_DT))):
-        skills.append(rig.tick())
+        skills.append(rig.tick()[1])
         heights.append(height_fn())
         z.append(float(rig.state.base.position[2]))
         fell = fell or crouch_env.is_fallen(rig.state)
@@ -236,10 +219,14 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
       "fallen"): get_up must stand the robot up and hand back within 8 s;
     * crouch: the handed-back crouch must reach its mode's height.
     """
+    from petcat_skills.executor import SkillExecutorCore
+    from petcat_skills.rig import SkillRig
     from petcat_skills.skills.base import SkillContext
     from petcat_skills.skills.policy_skill import PolicySkill, crouch_command
 
-    rig = _Rig(pathlib.Path(models_dir), scene)
+    models_dir = pathlib.Path(models_dir)
+    rig = SkillRig(scene, lambda: SkillExecutorCore(models_dir=models_dir), record_feet=True)
+    rig.state = rig.physics.reset("home")
     ex = rig.executor
     phases: list[PhaseResult] = []
 
@@ -251,7 +238,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
         return float("nan")
 
     # stand
-    skills = [rig.tick() for _ in range(50)]
+    skills = [rig.tick()[1] for _ in range(50)]
     phases.append(PhaseResult("stand", "stay", None, _standing(rig.state) and
                               set(skills) == {"stay"},
                               {"final_z": float(rig.state.base.position[2])}))
@@ -273,7 +260,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
     ex.request_skill(SkillId.LIE_BELLY)
     skills = []
     for _ in range(LIE_MAX_TICKS):
-        skills.append(rig.tick())
+        skills.append(rig.tick()[1])
         if ex.active is not None and ex.active.name == "lie_belly" and ex.active.done:
             break
     s = rig.state
@@ -287,7 +274,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
     ex.recover()
     skills, stood = [], False
     for _ in range(GET_UP_MAX_TICKS):
-        active = rig.tick()
+        active = rig.tick()[1]
         skills.append(active)
         stood = stood or (active == "get_up" and _standing(rig.state))
         if active != "get_up" and "get_up" in skills:
