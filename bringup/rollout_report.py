@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from petcat_msgs_py import topics
-from petcat_msgs_py.types import Mode, projected_gravity
+from petcat_msgs_py import robot, topics
+from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
 
 #: Projected gravity z below this counts as upright (z = -1 is level).
 UPRIGHT_GZ = -0.9
@@ -36,6 +36,10 @@ class Recording:
     skills: list[tuple[float, str]] = field(default_factory=list)  # (sim t, skill) on change
     imu_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     imu_gz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: sim time of each /petcat/motor_command whose targets (rows with kp > 0) leave the
+    #: range a real Go1 may be sent, and how many commands there were in all
+    outside_go1_range_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    command_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def first_mode_time(self) -> float | None:
@@ -55,14 +59,17 @@ def _dedup(events: list[tuple[float, str]]) -> list[tuple[float, str]]:
 
 
 def load_recording(path: str | pathlib.Path) -> Recording:
-    """Read /clock, /petcat/mode, /petcat/active_skill and /imu/data from an MCAP file."""
+    """Read /clock, /petcat/mode, /petcat/active_skill, /imu/data and
+    /petcat/motor_command from an MCAP file."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     clock_log, clock_sim = [], []
     strings: dict[str, list[tuple[int, str]]] = {topics.MODE: [], topics.ACTIVE_SKILL: []}
     imu_t, imu_gz = [], []
-    wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU]
+    command_log, outside_log = [], []
+    q_col, kp_col = MotorCommand.FIELDS.index("q"), MotorCommand.FIELDS.index("kp")
+    wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU, topics.MOTOR_COMMAND]
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         messages = [(c.topic, m.log_time, msg) for _, c, m, msg
@@ -75,6 +82,14 @@ def load_recording(path: str | pathlib.Path) -> Recording:
             q = msg.orientation
             imu_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             imu_gz.append(float(projected_gravity(np.array([q.w, q.x, q.y, q.z]))[2]))
+        elif topic == topics.MOTOR_COMMAND:
+            rows = np.asarray(msg.data, dtype=float)
+            if rows.size != robot.NUM_JOINTS * len(MotorCommand.FIELDS):
+                continue  # malformed: the sim rejects it too
+            rows = rows.reshape(robot.NUM_JOINTS, -1)
+            command_log.append(log_ns)
+            if np.any(robot.outside_enforce_range(rows[:, q_col]) & (rows[:, kp_col] > 0)):
+                outside_log.append(log_ns)
         else:
             strings[topic].append((log_ns, msg.data))
     log = np.asarray(clock_log, dtype=np.int64)
@@ -92,7 +107,9 @@ def load_recording(path: str | pathlib.Path) -> Recording:
 
     order = np.argsort(imu_t, kind="stable")
     return Recording(clock=sim, modes=timed(topics.MODE), skills=timed(topics.ACTIVE_SKILL),
-                     imu_t=np.asarray(imu_t)[order], imu_gz=np.asarray(imu_gz)[order])
+                     imu_t=np.asarray(imu_t)[order], imu_gz=np.asarray(imu_gz)[order],
+                     outside_go1_range_t=np.array([sim_time_of(t) for t in outside_log]),
+                     command_t=np.array([sim_time_of(t) for t in command_log]))
 
 
 def segments(events: list[tuple[float, str]], start: float, end: float
@@ -179,6 +196,9 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
         "upright_fraction": upright_fraction,
         "time_upright_s": upright_fraction * span if upright_fraction is not None else None,
         "falls": len(get_ups),
+        "motor_commands": int(np.sum((rec.command_t >= start) & (rec.command_t <= end))),
+        "motor_commands_outside_go1_range": int(np.sum(
+            (rec.outside_go1_range_t >= start) & (rec.outside_go1_range_t <= end))),
         "get_up_time_s": _stats(get_ups),
         "last_get_up_unfinished": unfinished,
         "mode_segments": [list(s) for s in mode_segs],
@@ -215,6 +235,8 @@ def table_markdown(report: dict[str, object]) -> str:
         + (f"; get-up time mean {g['mean']:.2f} s, max {g['max']:.2f} s" if g.get("n") else "")
         + (" (the last one still running at the end)" if report["last_get_up_unfinished"]
            else ""),
+        f"- motor commands with a joint target outside the Go1 range: "
+        f"{report['motor_commands_outside_go1_range']} of {report['motor_commands']}",
     ]
     return "\n".join(lines) + "\n"
 

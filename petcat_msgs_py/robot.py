@@ -51,9 +51,10 @@ DAMPING_KD = 2.0
 # Standing pose (trunk z 0.278 m), FR FL RR RL x hip thigh calf.
 HOME_POSE = np.array([0.1, 0.9, -1.8, -0.1, 0.9, -1.8, 0.1, 0.9, -1.8, -0.1, 0.9, -1.8])
 HOME_TRUNK_HEIGHT = 0.278
-# Belly on the floor, legs folded (trunk z about 0.058 m).
+# Belly on the floor, legs folded as far as a real Go1's calves go (-2.72 rad, inside the
+# SDK's -2.721; the contract's own stop at -2.818 would fold them 0.1 rad further).
 BELLY_POSE = np.array(
-    [-0.35, 1.18, -2.80, 0.35, 1.18, -2.80, -0.38, 1.17, -2.79, 0.38, 1.17, -2.79]
+    [-0.35, 1.18, -2.72, 0.35, 1.18, -2.72, -0.38, 1.17, -2.72, 0.38, 1.17, -2.72]
 )
 
 # Position servo gains the walking teacher was trained with (its joint damping of 0.5 is

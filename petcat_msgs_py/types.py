@@ -160,6 +160,10 @@ class MotorCommand:
         q = robot.HOME_POSE if q is None else np.clip(q, robot.JOINT_LOWER, robot.JOINT_UPPER)
         return cls.create(q=q, kp=0.0, kd=kd)
 
+    def with_q(self, q: object) -> MotorCommand:
+        """The same command with other joint targets (validated)."""
+        return MotorCommand.create(q=q, kp=self.kp, kd=self.kd, dq=self.dq, tau=self.tau)
+
     def as_matrix(self) -> np.ndarray:
         """12 x 5 matrix, columns q, dq, kp, kd, tau (the wire layout)."""
         return np.stack([self.q, self.dq, self.kp, self.kd, self.tau], axis=1)

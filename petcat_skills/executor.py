@@ -37,6 +37,10 @@ What the core guarantees, tick by tick:
 - **Missing policies.** Requesting ``walk`` or ``crouch`` without a verified
   ``models/walk.pt`` / ``models/crouch.pt`` warns once (naming the file and the fix) and
   holds ``stay``.
+- **Inside a real Go1's range.** Every command's joint targets are clipped to
+  ``robot.ENFORCE_LOWER/UPPER`` (the Unitree SDK's range where it is narrower than the
+  contract's) before they leave; the skills are designed inside it, so a clip is a finding,
+  counted as ``commands_clipped`` (and per joint) on /diagnostics.
 - **Never a bad command.** Every command is a validated ``MotorCommand``; a skill that fails
   (e.g. a policy emitting NaN) is reported and replaced by ``stay``.
 """
@@ -110,6 +114,8 @@ class ExecutorStats:
     skill_failures: int = 0
     decision_timeouts: int = 0
     collapse_get_ups: int = 0
+    commands_clipped: int = 0
+    clipped_joints: dict[str, int] = field(default_factory=dict)
     wind_downs: int = 0
     wind_down_timeouts: int = 0
     policy_missing: dict[str, str] = field(default_factory=dict)
@@ -258,9 +264,12 @@ class SkillExecutorCore:
             "skill_failures": str(st.skill_failures),
             "decision_timeouts": str(st.decision_timeouts),
             "collapse_get_ups": str(st.collapse_get_ups),
+            "commands_clipped": str(st.commands_clipped),
             "wind_downs": str(st.wind_downs),
             "wind_down_timeouts": str(st.wind_down_timeouts),
         }
+        for joint, n in st.clipped_joints.items():
+            values[f"clipped.{joint}"] = str(n)
         for skill, why in st.policy_missing.items():
             values[f"policy_missing.{skill}"] = why
         return values
@@ -399,8 +408,22 @@ class SkillExecutorCore:
             self._warnings.append(f"skill {failed.name} failed ({exc}); switching to stay")
             self._switch(self.stay, state)
             cmd = self.stay.step(state, self._context(now))
-        out = self.blender.apply(cmd)
+        out = self._inside_go1_range(self.blender.apply(cmd))
+        self.blender.last = out
         return self._output(out, switched=self.active_name != before)
+
+    def _inside_go1_range(self, cmd: MotorCommand) -> MotorCommand:
+        """``cmd`` with its joint targets clipped to the range a real Go1 may be sent."""
+        q = np.clip(cmd.q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER)
+        # (the blender's gain-weighted mix can land 1e-16 past a limit: not worth a count)
+        changed = (np.abs(q - cmd.q) > 1e-9) & (cmd.kp > 0)
+        if not np.any(changed):
+            return cmd if np.array_equal(q, cmd.q) else cmd.with_q(q)
+        self.stats.commands_clipped += 1
+        for i in np.flatnonzero(changed):
+            name = robot.JOINT_NAMES[i]
+            self.stats.clipped_joints[name] = self.stats.clipped_joints.get(name, 0) + 1
+        return cmd.with_q(q)
 
     def _select(self, state: RobotState) -> None:
         """Fall detection first, then the requested skill."""
@@ -456,5 +479,7 @@ class SkillExecutorCore:
                   f"{self.stale_timeout * 1000:.0f} ms)"
         error = f"{why}: sending damping; check the robot driver / sim and /joint_states"
         cmd = MotorCommand.damping(q=q)
+        if q is not None:
+            cmd = cmd.with_q(np.clip(q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER))
         self.blender.record(cmd)
         return self._output(cmd, switched=entering, error=error)

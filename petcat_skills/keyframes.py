@@ -23,12 +23,19 @@ BELLY_POSE = robot.BELLY_POSE
 CROUCH_POSE = np.array([0.1, 1.25, -2.45, -0.1, 1.25, -2.45, 0.1, 1.25, -2.45, -0.1, 1.25, -2.45])
 
 
-def legs_over_pose(hip: float, thigh: float, calf: float) -> np.ndarray:
-    """Every leg at the same (hip, thigh, calf): with |hip| large and the thigh past
-    vertical, all four legs swing over the trunk to one side, which rolls it over.
-    The sign of ``hip`` picks the side (+ rolls a robot lying on its right side, body -y
-    down, onto its belly; - the left side)."""
-    return np.array([hip, thigh, calf] * len(robot.LEG_NAMES))
+def righting_pose(side: int, over: tuple[float, float, float],
+                  push: tuple[float, float, float]) -> np.ndarray:
+    """The righting swing for a robot lying on its ``side`` (+1 right, body -y down; -1
+    left): the legs of the upper side reach ``over`` the trunk, those underneath take
+    ``push`` (hip angles signed for side +1, mirrored for -1). A positive hip angle swings a
+    foot toward body +y, so with |hip| large and the thigh past vertical the legs go over
+    the trunk and roll it onto its belly."""
+    down = "R" if side > 0 else "L"
+    pose = []
+    for leg in robot.LEG_NAMES:
+        hip, thigh, calf = push if leg.endswith(down) else over
+        pose += [side * hip, thigh, calf]
+    return np.array(pose)
 
 
 @dataclass(frozen=True)
@@ -55,39 +62,44 @@ class LieBellyKeyframes:
 class GetUpKeyframes:
     """``get_up``: a closed-loop keyframe sequence (see skills/get_up.py for the phases).
 
-    Tuned by ``python scripts/tune_get_up.py --start hand_set --generations 16 --popsize 10
-    --n 80 --seed 1000`` (CMA-ES, 160 candidates x 80 training falls, 18 min on one shared
-    core; cost = failures, mean time-to-stand and joint over-speed). GET_UP_HAND_SET -> tuned,
-    re-checked on 200 fresh falls (seed 2000): success 99.5 % -> 100 %, mean time-to-stand
-    2.63 s -> 1.38 s. The righting pose ends up at the joint limits: every leg as far over the
-    body as it goes. (The tuning ran before skills/get_up.py learned to roll free legs pinned
-    under the trunk; that rule only acts after two failed stands.)
+    Every pose lies inside the range a real Go1 may be sent (``robot.ENFORCE_LOWER/UPPER``;
+    tests/test_skills.py checks it). Tuned inside it by ``python scripts/tune_get_up.py
+    --generations 12 --popsize 12 --n 60 --sigma 0.2 --seed 1000`` (CMA-ES from the ``cma``
+    package, 144 candidates x 60 training falls, 32 min on one shared core; cost =
+    failures, falls over the Go1 joint-speed limit, mean time-to-stand), started from the
+    earlier keyframes clipped into the range. Those earlier keyframes swung every leg to
+    thigh 4.45 / calf -2.80 rad, past what a Go1 takes; clipped, they stood up from 93 % of
+    200 fresh falls (seed 2000). These: 100 %, mean 2.80 s, 2 % over the speed limit.
     """
 
-    # righting: legs over the body toward the side that is down
-    right_hip: float = 0.863
-    right_thigh: float = 4.45
-    right_calf: float = -2.8
-    right_ramp_ticks: int = 9
-    right_hold_ticks: int = 5
-    right_kp: float = 80.218
+    # righting: the upper legs reach over the body toward the side that is down ...
+    right_hip: float = 0.666
+    right_thigh: float = 2.368
+    right_calf: float = -2.061
+    right_ramp_ticks: int = 4
+    right_hold_ticks: int = 40
+    right_kp: float = 76.817
+    # ... and the legs underneath push (hip signed as for the right side down)
+    push_hip: float = 0.355
+    push_thigh: float = 2.966
+    push_calf: float = -2.638
     # fold back under the belly after a righting swing, then look again
-    fold_ramp_ticks: int = 10
+    fold_ramp_ticks: int = 4
     fold_hold_ticks: int = 0
     # belly-down: tuck into BELLY_POSE before standing
-    tuck_ramp_ticks: int = 13
-    tuck_hold_ticks: int = 0
-    tuck_kp: float = 58.51
+    tuck_ramp_ticks: int = 4
+    tuck_hold_ticks: int = 30
+    tuck_kp: float = 49.366
     # stand: BELLY_POSE -> STAND_POSE
-    stand_ramp_ticks: int = 15
-    stand_hold_ticks: int = 23
-    stand_kp: float = 82.545
+    stand_ramp_ticks: int = 60
+    stand_hold_ticks: int = 0
+    stand_kp: float = 85.118
     #: joint damping of every phase (explicit Euler is stable here up to KD_MAX = 5)
-    kd: float = 3.0
+    kd: float = 2.747
     #: projected gravity z below this counts as belly-down (ready to tuck and stand)
-    belly_down_gravity_z: float = -0.738
+    belly_down_gravity_z: float = -0.651
     #: |projected gravity y| below this counts as flat on the back (no side to roll to)
-    back_gravity_y: float = 0.02
+    back_gravity_y: float = 0.206
     tuck_pose: tuple[float, ...] = field(default=tuple(BELLY_POSE))
     stand_pose: tuple[float, ...] = field(default=tuple(STAND_POSE))
 

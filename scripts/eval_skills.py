@@ -11,8 +11,10 @@ executor node drives the sim in lockstep mode.
 
 Targets: lie_belly from standing -> trunk z <= 0.10 m, belly down and upright (projected
 gravity z < -0.9), stable for 2 s, within 405 control steps; stay -> joint drift <= 0.02 rad
-over 600 steps from standing, crouched and lying; get_up -> >= 98 % of seeded random falls
-standing (trunk z >= 0.25 m, projected gravity z < -0.95, held 0.5 s) within 8 s of dispatch.
+over 600 steps from standing, crouched and lying (counted 0.5 s after stay starts: it holds
+what it found clipped into the Go1's range, and lying the calves first move back to it);
+get_up -> >= 98 % of seeded random falls standing (trunk z >= 0.25 m, projected gravity
+z < -0.95, held 0.5 s) within 8 s of dispatch.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ LIE_STABLE_TICKS = 100  # 2 s
 LIE_MAX_STEPS = 405
 LIE_MAX_SPEED = 0.05  # m/s: "stable" = trunk at rest
 STAY_STEPS = 600
+STAY_SETTLE_STEPS = 25  # 0.5 s
 STAY_MAX_DRIFT = 0.02
 GET_UP_MIN_SUCCESS = 0.98
 GET_UP_LIMIT_TICKS = 400  # 8 s
@@ -118,8 +121,14 @@ def eval_stay(rig: SkillRig, start: str) -> dict:
             rig.tick()
     ex = rig.executor if start in ("lying", "after get_up") else rig.fresh_executor()
     ex.request_skill(SkillId.STAY)
-    q0 = rig.state.joints.position.copy()
+    q_found = rig.state.joints.position.copy()
     z0 = rig.state.base.position[2]
+    # stay holds what it found clipped into the Go1's range: lying, the calves start past it
+    # and move back to the limit in the first STAY_SETTLE_STEPS; drift counts from then on.
+    for _ in range(STAY_SETTLE_STEPS):
+        _, active = rig.tick()
+    settle = float(np.max(np.abs(rig.state.joints.position - q_found)))
+    q0 = rig.state.joints.position.copy()
     drift = np.zeros(robot.NUM_JOINTS)
     for _ in range(STAY_STEPS):
         s, active = rig.tick()
@@ -129,6 +138,7 @@ def eval_stay(rig: SkillRig, start: str) -> dict:
     return {
         "start": start,
         "trunk_z": float(z0),
+        "settle_to_go1_range_rad": settle,
         "max_drift_rad": float(drift[worst]),
         "worst_joint": robot.JOINT_NAMES[worst],
         "final_drift_rad": float(np.max(np.abs(rig.state.joints.position - q0))),
@@ -234,7 +244,9 @@ def main(argv: list[str] | None = None) -> int:
             report["stay"].append(r)
             rows.append((f"stay from {start} (z {r['trunk_z']:.2f})",
                          f"drift <= {STAY_MAX_DRIFT} rad / {STAY_STEPS} steps",
-                         f"{r['max_drift_rad']:.4f} rad ({r['worst_joint']})", r["passed"]))
+                         f"{r['max_drift_rad']:.4f} rad ({r['worst_joint']}); settled "
+                         f"{r['settle_to_go1_range_rad']:.3f} rad into the Go1 range first",
+                         r["passed"]))
     if "get_up" in wanted:
         r = eval_get_up(rig, args.n, args.seed)
         runs = r.pop("_runs")

@@ -4,7 +4,9 @@
 Each trial stands the robot up in the living room, runs the *from* skill through the skill
 executor for a seeded 1.5-2.5 s (so the switch lands at a random instant of the gait
 cycle), requests the *to* skill and runs it for 3 s: all through ``SkillExecutorCore`` and
-the physics core, tick by tick, as the lockstep graph does. A fall is a ``get_up`` the
+the physics core, tick by tick, as the lockstep graph does. The start is planned so that
+the switch happens on the room's clear north-south line facing along it: the walks measure
+the transition, not a collision with the cat bed. A fall is a ``get_up`` the
 executor dispatched (projected gravity z > -0.5) after the switch. ``get_up`` as the
 *from* skill starts from a seeded random fall, recovers, and hands over to the *to* skill.
 Also counted per trial: motor commands carrying a joint target outside the range a real Go1
@@ -125,14 +127,54 @@ def _rig(scene: str):
     return _RIG
 
 
-def _start_pose(rng: np.random.Generator, distance: float) -> tuple[tuple[float, float], float]:
-    """Somewhere on the room's clear north-south line, facing along it, so that walking
-    ``distance`` crosses the middle of the room and reaches no furniture or wall."""
-    yaw = rng.choice([math.pi / 2, -math.pi / 2]) + rng.uniform(-0.1, 0.1)
-    back = distance / 2
-    x = rng.uniform(-0.2, 0.2) - back * math.cos(yaw)
-    y = -back * math.sin(yaw)
-    return (x, y), float(yaw)
+def _yaw(rig) -> float:
+    from petcat_msgs_py.types import yaw_of
+    return float(yaw_of(rig.state.base.orientation))
+
+
+def _run_from(rig, frm: Variant, sign: float, ticks: int, xy, yaw: float) -> tuple:
+    """Stand at ``xy`` facing ``yaw`` and run the from-skill; (executor, commands outside the
+    Go1 range)."""
+    rig.stand(tuple(xy), yaw)
+    ex = rig.fresh_executor()
+    ex.preload_policies()
+    ex.request_skill(frm.skill)
+    outside = 0
+    for _ in range(ticks):
+        _apply(ex, frm, sign, rig.physics.time)
+        rig.tick()
+        outside += _outside(rig)
+    return ex, outside
+
+
+def _outside(rig) -> int:
+    cmd = rig.physics.command
+    return int(np.any(robot.outside_enforce_range(cmd.q) & (cmd.kp > 0)))
+
+
+def _plan_start(rig, frm: Variant, to: Variant, sign: float, ticks: int,
+                rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """Where to start so that the switch happens on the room's clear north-south line, facing
+    along it, with the to-skill's whole walk ahead of it clear of furniture and walls.
+
+    A walk that turns ends up facing anywhere, so the from-skill is first run once from a
+    known start; the floor is the same everywhere, so rotating and shifting that start
+    rotates and shifts the whole run (checked on 16 walks: the real switch landed within
+    0.05 m and 2 degrees of the plan)."""
+    back = frm.speed * FROM_SECONDS[1] / 2
+    probe_xy, probe_yaw = np.array([0.0, -back]), math.pi / 2
+    _run_from(rig, frm, sign, ticks, probe_xy, probe_yaw)
+    at, heading = rig.state.base.position[:2].copy(), _yaw(rig)
+    want_heading = float(rng.choice([math.pi / 2, -math.pi / 2]) + rng.uniform(-0.1, 0.1))
+    ahead = np.array([math.cos(want_heading), math.sin(want_heading)])
+    # the walk before the switch and the one after it, centred on the middle of the room
+    walked = float(np.linalg.norm(at - probe_xy))
+    want_at = np.array([rng.uniform(-0.2, 0.2), 0.0]) \
+        + (walked - to.speed * TO_SECONDS) / 2 * ahead
+    turn = want_heading - heading
+    c, s_ = math.cos(turn), math.sin(turn)
+    rot = np.array([[c, -s_], [s_, c]])
+    return want_at - rot @ (at - probe_xy), probe_yaw + turn
 
 
 def _apply(ex, variant: Variant, sign: float, now: float) -> None:
@@ -147,50 +189,41 @@ def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int) -> dic
     a, b = FROM_NAMES[i], TO_NAMES[j]
     rng = np.random.default_rng([seed, i, j, k])
     rig = _rig(scene)
-    ex = rig.fresh_executor()
-    ex.preload_policies()
     to = BY_NAME[b]
     sign = float(rng.choice([-1.0, 1.0]))
     from_ticks = int(round(rng.uniform(*FROM_SECONDS) / robot.CONTROL_DT))
     to_ticks = int(round(TO_SECONDS / robot.CONTROL_DT))
-    out_of_range = 0
-    fell_before = False
     if a == GET_UP:
+        ex = rig.fresh_executor()
+        ex.preload_policies()
         rig.state = rig.physics.reset_fallen(rng)
         _apply(ex, to, sign, rig.physics.time)
         ex.request_skill(to.skill)
         ex.recover()
+        out_of_range, handed_back = 0, False
         for _ in range(int(GET_UP_SECONDS / robot.CONTROL_DT)):
             _apply(ex, to, sign, rig.physics.time)
             _, active = rig.tick()
-            out_of_range += int(np.any(robot.outside_enforce_range(rig.physics.command.q)
-                                       & (rig.physics.command.kp > 0)))
+            out_of_range += _outside(rig)
             if active != "get_up" and ex.stats.recoveries > 0:
+                handed_back = True
                 break
-        else:
-            fell_before = True  # get_up never handed back: reported apart
+        fell_before = not handed_back  # get_up's own failure, reported apart
         from_ticks = 0
     else:
         frm = BY_NAME[a]
-        distance = frm.speed * FROM_SECONDS[1] + to.speed * TO_SECONDS
-        xy, yaw = _start_pose(rng, distance)
-        rig.stand(xy, yaw)
-        ex.request_skill(frm.skill)
-        for _ in range(from_ticks):
-            _apply(ex, frm, sign, rig.physics.time)
-            rig.tick()
-            out_of_range += int(np.any(robot.outside_enforce_range(rig.physics.command.q)
-                                       & (rig.physics.command.kp > 0)))
+        xy, yaw = _plan_start(rig, frm, to, sign, from_ticks, rng)
+        ex, out_of_range = _run_from(rig, frm, sign, from_ticks, xy, yaw)
         fell_before = ex.stats.falls_detected > 0
+    switch_xy = rig.state.base.position[:2].copy()
     feet_down = int(np.sum(rig.physics.foot_heights() < FOOT_DOWN_HEIGHT))
     falls_at_switch = ex.stats.falls_detected
     ex.request_skill(to.skill)
     min_gz, min_z, fell_at = -1.0, np.inf, None
-    for t in range(to_ticks):
+    for t in range(0 if fell_before else to_ticks):  # a failed from-skill is no transition
         _apply(ex, to, sign, rig.physics.time)
         s, _active = rig.tick()
-        out_of_range += int(np.any(robot.outside_enforce_range(rig.physics.command.q)
-                                   & (rig.physics.command.kp > 0)))
+        out_of_range += _outside(rig)
         min_gz = max(min_gz, float(s.projected_gravity[2]))
         min_z = min(min_z, float(s.base.position[2]))
         if fell_at is None and (ex.stats.falls_detected > falls_at_switch
@@ -199,10 +232,12 @@ def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int) -> dic
     return {
         "from": a, "to": b, "k": k, "from_s": round(from_ticks * robot.CONTROL_DT, 2),
         "feet_down_at_switch": feet_down, "fell_before_switch": bool(fell_before),
+        "switch_xy": [round(float(v), 2) for v in switch_xy],
+        "end_xy": [round(float(v), 2) for v in rig.state.base.position[:2]],
         "fell": fell_at is not None, "fell_after_s": fell_at,
         "worst_gravity_z": round(min_gz, 3), "min_trunk_z": round(float(min_z), 3),
         "commands_outside_go1_range": out_of_range,
-        "ticks": from_ticks + to_ticks,
+        "ticks": from_ticks + (0 if fell_before else to_ticks),
     }
 
 
@@ -214,6 +249,8 @@ def _worker(job: tuple[str, tuple[int, int], int, int]) -> dict:
 def matrix_table(trials: list[dict], froms: list[str], tos: list[str]) -> str:
     cell: dict[tuple[str, str], list[int]] = {}
     for t in trials:
+        if t["fell_before_switch"]:
+            continue
         c = cell.setdefault((t["from"], t["to"]), [0, 0])
         c[0] += int(t["fell"])
         c[1] += 1
@@ -230,10 +267,11 @@ def matrix_table(trials: list[dict], froms: list[str], tos: list[str]) -> str:
 
 
 def summarize(trials: list[dict]) -> dict:
-    n = len(trials)
-    falls = [t for t in trials if t["fell"]]
+    switched = [t for t in trials if not t["fell_before_switch"]]
+    n = len(switched)
+    falls = [t for t in switched if t["fell"]]
     by_feet: dict[int, list[int]] = {}
-    for t in trials:
+    for t in switched:
         if t["from"].startswith("walk"):
             c = by_feet.setdefault(t["feet_down_at_switch"], [0, 0])
             c[0] += int(t["fell"])
@@ -283,7 +321,9 @@ def main(argv: list[str] | None = None) -> int:
     print(matrix_table(trials, froms, tos))
     print(f"\ntransitions {summary['transitions']}, falls {summary['falls']} "
           f"({summary['fall_rate']:.1%}); target 0")
-    print(f"falls before the switch (not transitions): {summary['fell_before_switch']}")
+    print(f"from-skill failed before the switch (a fall while walking, a get_up that did not "
+          f"hand back within {GET_UP_SECONDS:.0f} s; not counted as transitions): "
+          f"{summary['fell_before_switch']}")
     print(f"after walk, falls by feet on the floor at the switch: "
           f"{summary['after_walk_falls_by_feet_down_at_switch']}")
     print(f"motor commands outside the Go1 range: {summary['commands_outside_go1_range']} of "
@@ -295,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
     print(f"wall {wall:.0f} s; report written to {out}")
-    return 0 if summary["falls"] == 0 else 1
+    return 0 if summary["falls"] == 0 and summary["fell_before_switch"] == 0 else 1
 
 
 if __name__ == "__main__":

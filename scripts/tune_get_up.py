@@ -5,17 +5,24 @@ Each candidate runs the real executor + physics core on the same seeded random f
 (training seeds, disjoint from eval_skills.py's default seed 0) and is scored by
 
     cost = FAILURE_WEIGHT * failure_rate + mean time-to-stand (s, successes only)
-           + SPEED_WEIGHT * mean excess of the peak joint speed over the Go1's limit
+           + FAILURE_WEIGHT * share of falls whose peak joint speed exceeds the Go1's limit
+           + SPEED_WEIGHT * mean excess of that peak over the limit
 
-so one failure in a hundred weighs as much as FAILURE_WEIGHT / 100 s of mean time. The
-speed term matters: the physics clips torque but not joint speed, and an unpenalised search
-finds 2-tick "snap" swings that spin the thighs at 1.6x what a Go1 motor can (measured). The
+so one failure in a hundred weighs as much as FAILURE_WEIGHT / 100 s of mean time, and a
+get_up that spins a joint faster than a Go1 motor can counts as a failure. The speed terms
+matter: the physics clips torque but not joint speed, and an unpenalised search finds
+2-tick "snap" swings that spin the thighs at 1.6x what a Go1 motor can (measured). Every
+pose the search can reach lies inside the range a real Go1 may be sent
+(``robot.ENFORCE_LOWER/UPPER``): the righting swing's thigh at most 2.966 rad, its calf at
+least -2.721 rad. The search is CMA-ES from the ``cma`` package, in the normalised box
+[0, 1]^d with the tick counts as integer variables. The
 physics core runs far faster than real time with no policy in the loop (about 15 ms per
 fall), so a search of a few hundred candidates takes minutes on one core. The best
 candidate is re-checked on ``--check-n`` fresh falls and written, with the command line,
 to ``--out``; paste its ``keyframes`` block into GetUpKeyframes' defaults.
 
     python scripts/tune_get_up.py --start hand_set --generations 16 --popsize 10 --n 80
+    python scripts/tune_get_up.py --generations 2 --popsize 4 --n 4 --check-n 4   # smoke
 """
 
 from __future__ import annotations
@@ -26,12 +33,14 @@ import sys
 import time
 from dataclasses import asdict, dataclass, replace
 
+import cma
 import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from eval_skills import eval_get_up_once  # noqa: E402
 
+from petcat_msgs_py import robot  # noqa: E402
 from petcat_skills import keyframes  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
@@ -43,11 +52,14 @@ SPEED_WEIGHT = 20.0
 #: (field of GetUpKeyframes, low, high, integer?)
 SEARCH_SPACE: tuple[tuple[str, float, float, bool], ...] = (
     ("right_hip", 0.4, 0.863, False),
-    ("right_thigh", 2.0, 4.45, False),
-    ("right_calf", -2.8, -0.9, False),
+    ("right_thigh", 2.0, float(robot.ENFORCE_UPPER[1]), False),
+    ("right_calf", float(robot.ENFORCE_LOWER[2]), -0.9, False),
     ("right_ramp_ticks", 4, 20, True),
     ("right_hold_ticks", 5, 40, True),
     ("right_kp", 40.0, 100.0, False),
+    ("push_hip", -float(robot.ENFORCE_UPPER[0]), float(robot.ENFORCE_UPPER[0]), False),
+    ("push_thigh", float(robot.ENFORCE_LOWER[1]), float(robot.ENFORCE_UPPER[1]), False),
+    ("push_calf", float(robot.ENFORCE_LOWER[2]), float(robot.ENFORCE_UPPER[2]), False),
     ("fold_ramp_ticks", 4, 30, True),
     ("fold_hold_ticks", 0, 30, True),
     ("tuck_ramp_ticks", 4, 30, True),
@@ -83,7 +95,10 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 
 def encode(frames: keyframes.GetUpKeyframes) -> np.ndarray:
-    return np.array([(getattr(frames, n) - lo) / (hi - lo) for n, lo, hi, _ in SEARCH_SPACE])
+    """The keyframes as a point of the normalised box (clipped into it: a start point outside
+    the Go1 range starts at its edge)."""
+    return np.clip([(getattr(frames, n) - lo) / (hi - lo) for n, lo, hi, _ in SEARCH_SPACE],
+                   0.0, 1.0)
 
 
 def decode(x: np.ndarray, base: keyframes.GetUpKeyframes) -> keyframes.GetUpKeyframes:
@@ -102,64 +117,15 @@ def score(rig: SkillRig, frames: keyframes.GetUpKeyframes, n: int, seed: int) ->
     mean_t = float(np.mean(times)) if times else 8.0
     speed = np.array([r["peak_joint_speed_ratio"] for r in runs])
     excess = float(np.mean(np.maximum(speed - 1.0, 0.0)))
+    over = float(np.mean(speed > 1.0))
     return {
-        "cost": FAILURE_WEIGHT * fail + mean_t + SPEED_WEIGHT * excess,
+        "cost": FAILURE_WEIGHT * (fail + over) + mean_t + SPEED_WEIGHT * excess,
         "speed_excess": excess,
-        "over_speed_runs": float(np.mean(speed > 1.0)),
+        "over_speed_runs": over,
         "success_rate": 1.0 - fail,
         "mean_time_s": mean_t,
         "p95_time_s": float(np.percentile(times, 95)) if times else None,
     }
-
-
-class CMAES:
-    """Minimal (mu/mu_w, lambda)-CMA-ES (Hansen's tutorial), enough for ~20 dimensions."""
-
-    def __init__(self, x0: np.ndarray, sigma: float, popsize: int, seed: int) -> None:
-        n = x0.size
-        self.rng = np.random.default_rng(seed)
-        self.mean, self.sigma, self.lam = x0.astype(float), float(sigma), int(popsize)
-        self.mu = self.lam // 2
-        w = np.log(self.mu + 0.5) - np.log(np.arange(1, self.mu + 1))
-        self.w = w / w.sum()
-        self.mueff = 1.0 / np.sum(self.w**2)
-        self.cc = (4 + self.mueff / n) / (n + 4 + 2 * self.mueff / n)
-        self.cs = (self.mueff + 2) / (n + self.mueff + 5)
-        self.c1 = 2 / ((n + 1.3) ** 2 + self.mueff)
-        self.cmu = min(1 - self.c1, 2 * (self.mueff - 2 + 1 / self.mueff)
-                       / ((n + 2) ** 2 + self.mueff))
-        self.damps = 1 + 2 * max(0.0, np.sqrt((self.mueff - 1) / (n + 1)) - 1) + self.cs
-        self.pc, self.ps = np.zeros(n), np.zeros(n)
-        self.C = np.eye(n)
-        self.chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n * n))
-        self.n = n
-        self.gen = 0
-
-    def ask(self) -> np.ndarray:
-        vals, vecs = np.linalg.eigh(self.C)
-        self._B, self._D = vecs, np.sqrt(np.maximum(vals, 1e-20))
-        z = self.rng.standard_normal((self.lam, self.n))
-        return self.mean + self.sigma * (z * self._D) @ self._B.T
-
-    def tell(self, xs: np.ndarray, costs: np.ndarray) -> None:
-        order = np.argsort(costs)
-        sel = xs[order[: self.mu]]
-        old = self.mean
-        self.mean = self.w @ sel
-        y = (self.mean - old) / self.sigma
-        c_inv_sqrt = self._B @ np.diag(1 / self._D) @ self._B.T
-        self.ps = (1 - self.cs) * self.ps + np.sqrt(self.cs * (2 - self.cs) * self.mueff) \
-            * (c_inv_sqrt @ y)
-        self.gen += 1
-        hsig = np.linalg.norm(self.ps) / np.sqrt(1 - (1 - self.cs) ** (2 * self.gen)) \
-            < (1.4 + 2 / (self.n + 1)) * self.chi_n
-        self.pc = (1 - self.cc) * self.pc + hsig * np.sqrt(self.cc * (2 - self.cc) * self.mueff) * y
-        ys = (sel - old) / self.sigma
-        self.C = (1 - self.c1 - self.cmu) * self.C \
-            + self.c1 * (np.outer(self.pc, self.pc) + (1 - hsig) * self.cc * (2 - self.cc)
-                         * self.C) \
-            + self.cmu * (ys.T * self.w) @ ys
-        self.sigma *= np.exp((self.cs / self.damps) * (np.linalg.norm(self.ps) / self.chi_n - 1))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -173,11 +139,14 @@ def main(argv: list[str] | None = None) -> int:
     start = score(rig, base, args.n, args.seed)
     print(f"current keyframes: {start}")
     best = (start["cost"], base, start)
-    es = CMAES(encode(base), args.sigma, args.popsize, seed=args.seed)
+    integer = [k for k, (*_, is_int) in enumerate(SEARCH_SPACE) if is_int]
+    es = cma.CMAEvolutionStrategy(encode(base), args.sigma, {
+        "bounds": [0.0, 1.0], "popsize": args.popsize, "seed": args.seed + 1,
+        "integer_variables": integer, "verbose": -9})
     curve = []
     bar = tqdm(range(args.generations), desc="cma-es")
     for gen in bar:
-        xs = es.ask()
+        xs = np.array(es.ask())
         costs = []
         for x in xs:
             frames = decode(x, base)
@@ -185,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
             costs.append(r["cost"])
             if r["cost"] < best[0]:
                 best = (r["cost"], frames, r)
-        es.tell(xs, np.array(costs))
+        es.tell(list(xs), costs)
         curve.append({"generation": gen, "best_cost": best[0], "gen_best": min(costs),
                       "gen_median": float(np.median(costs)), "sigma": es.sigma})
         bar.set_postfix(best=f"{best[0]:.2f}", succ=f"{best[2]['success_rate']:.3f}",

@@ -284,3 +284,20 @@ def test_a_walk_request_during_the_wind_down_walks_on(physics):
     _walk_then(loop, 50, speed=0.5)
     assert all(o.active_skill == "walk" for o in loop.outputs[-51:])
     assert loop.state.base.position[0] - x0 > 0.3  # walking on, not stopped
+
+
+def test_targets_outside_the_go1_range_are_clipped_and_counted(physics, empty_models):
+    # action -2 puts the calves at -2.8: inside the contract's range, past a Go1's -2.721
+    loop = standing_loop(physics, models_dir=empty_models,
+                         policy_loader=lambda name: FakePolicy(action=-2.0))
+    loop.ex.request_skill(SkillId.WALK)
+    loop.run(30)
+    for out in loop.outputs:
+        assert not robot.outside_enforce_range(out.command.q).any()
+    stats = loop.ex.stats
+    assert stats.commands_clipped > 10
+    calves = {n for n in robot.JOINT_NAMES if n.endswith("calf_joint")}
+    assert set(stats.clipped_joints) == calves
+    values = loop.ex.diagnostics()
+    assert int(values["commands_clipped"]) == stats.commands_clipped
+    assert int(values["clipped.FR_calf_joint"]) > 10

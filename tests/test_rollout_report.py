@@ -14,6 +14,21 @@ BASE_NS = 1_000_000_000_000
 MODES = [(0.0, "RESTING"), (8.0, "STALKING"), (17.0, "RESTING")]
 SKILLS = [(0.0, "stay"), (2.0, "crouch"), (10.0, "get_up"), (12.0, "walk"), (18.0, "lie_belly")]
 TILTED = (10.0, 12.0)  # on its side (projected gravity z = 0) while getting up
+FOLDED = (4.0, 6.0)  # calves commanded to -2.80 rad (past a Go1's -2.721) with kp > 0
+LIMP_FOLDED = (6.0, 7.0)  # the same targets with kp 0: no position term, not counted
+
+
+def _command(t: float):
+    import numpy as np
+
+    from petcat_msgs_py import codec, robot
+    from petcat_msgs_py.types import MotorCommand
+
+    q = robot.HOME_POSE.copy()
+    if FOLDED[0] <= t < LIMP_FOLDED[1]:
+        q[2::3] = -2.80
+    kp = 0.0 if LIMP_FOLDED[0] <= t < LIMP_FOLDED[1] else 35.0
+    return codec.encode_motor_command(MotorCommand.create(q=np.asarray(q), kp=kp, kd=1.0))
 
 
 def _write(path) -> None:
@@ -29,7 +44,8 @@ def _write(path) -> None:
     with open(path, "wb") as f:
         mcap = Writer(f)
         mcap.start(profile="ros2", library="test")
-        for topic in (topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU):
+        for topic in (topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU,
+                      topics.MOTOR_COMMAND):
             t = topics.BY_NAME[topic].msg_type
             schema = mcap.register_schema(name=schema_name(t), encoding="ros2msg",
                                           data=message_definition(t).encode())
@@ -53,6 +69,7 @@ def _write(path) -> None:
             imu.orientation.w = math.cos(math.pi / 4) if tilted else 1.0
             imu.orientation.x = math.sin(math.pi / 4) if tilted else 0.0
             write(topics.IMU, imu, log_time=log + 10)
+            write(topics.MOTOR_COMMAND, _command(t), log_time=log + 15)
             for events, topic in ((modes, topics.MODE), (skills, topics.ACTIVE_SKILL)):
                 if events and events[0][0] <= t + 1e-9:
                     value = events.pop(0)[1]
@@ -97,7 +114,10 @@ def test_run_length_upright_and_falls(report_and_recording, tmp_path) -> None:
     assert report["falls"] == 1
     assert report["get_up_time_s"]["mean"] == pytest.approx(2.0)
     assert not report["last_get_up_unfinished"]
+    assert report["motor_commands"] == 200
+    assert report["motor_commands_outside_go1_range"] == 20  # t = 4.0 .. 5.9
     md = table_markdown(report)
+    assert "outside the Go1 range: 20 of 200" in md
     assert "| RESTING | 2 | 5.4 | 2.6 | `crouch:1, lie_belly:1` |" in md  # 5.45, 2.55
     assert "| PLAYING | 0 | - | - | `-` |" in md
     png = tmp_path / "timeline.png"

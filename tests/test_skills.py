@@ -173,6 +173,10 @@ def test_stay_drifts_less_than_2_centiradians_in_600_steps(physics, start):
         state = run_executor(physics, ex, state, 405)
         assert state.base.position[2] < 0.1
     ex.request_skill(SkillId.STAY)
+    # Lying, the calves rest past the Go1's -2.721 rad; stay holds them at that limit, so
+    # they first move back (~0.06 rad, 0.5 s). Drift counts from then on.
+    state = run_executor(physics, ex, state, 25)
+    assert np.all(physics.command.q >= robot.ENFORCE_LOWER)
     q0 = state.joints.position.copy()
     drift = np.zeros(12)
 
@@ -182,6 +186,25 @@ def test_stay_drifts_less_than_2_centiradians_in_600_steps(physics, start):
 
     run_executor(physics, ex, state, 600, track)
     assert drift.max() <= 0.02, f"{start}: drift {drift.max():.4f} rad"
+
+
+def test_every_scripted_pose_is_inside_the_go1_range():
+    """The skills are designed inside the range a real Go1 may be sent (the executor's clip
+    is a guard, not the design)."""
+    f = keyframes.GET_UP
+    poses = {
+        "HOME_POSE": robot.HOME_POSE, "BELLY_POSE": robot.BELLY_POSE,
+        "CROUCH_POSE": keyframes.CROUCH_POSE, "lie_belly": np.array(keyframes.LIE_BELLY.pose),
+        "get_up tuck": np.array(f.tuck_pose), "get_up stand": np.array(f.stand_pose),
+        **{f"get_up right ({side:+d})": keyframes.righting_pose(
+            side, (f.right_hip, f.right_thigh, f.right_calf),
+            (f.push_hip, f.push_thigh, f.push_calf)) for side in (-1, 1)},
+    }
+    for name, q in poses.items():
+        outside = robot.outside_enforce_range(q)
+        assert not outside.any(), (
+            f"{name} sends {[robot.JOINT_NAMES[i] for i in np.flatnonzero(outside)]} outside "
+            f"the Go1 range: {q[outside]}")
 
 
 # ---------------------------------------------------------------------- lie_belly
@@ -252,8 +275,8 @@ def test_get_up_stands_from_random_falls_on_back_side_and_belly(physics):
 
 def test_get_up_frees_legs_pinned_under_the_trunk():
     # Found by eval_skills.py --n 1000 --seed 5 (fall 189): belly-down with the front legs
-    # folded backwards under the body. Tucking never frees them; the roll after two failed
-    # stands does.
+    # folded backwards under the body. The keyframes tuned inside the Go1 range free them
+    # with the tuck (the earlier ones needed the roll after two failed stands, below).
     room = PhysicsCore(scene="living_room")
     state = room.reset_fallen(np.random.default_rng([5, 189]))
     assert state.projected_gravity[2] < -0.9
@@ -263,8 +286,27 @@ def test_get_up_frees_legs_pinned_under_the_trunk():
     run_executor(room, ex, state, 400,
                  lambda t, s, out: stood.append(standing(s)) or len(stood) > 30
                  and all(stood[-25:]))
-    assert ex.get_up.righting_swings >= 1
     assert len(stood) < 400 and all(stood[-25:])
+
+
+def test_two_failed_stands_from_belly_down_roll_the_robot_over():
+    """Legs pinned under the trunk: tucking and standing again cannot free them, so after
+    two failed stands (belly-down but never upright) the next phase is a righting swing."""
+    f = keyframes.GET_UP
+    tipped = tilted_state(math.acos(0.8), q=robot.BELLY_POSE)  # gravity z -0.8: belly-down
+    assert f.belly_down_gravity_z > -0.8 > fall.UPRIGHT_GRAVITY_Z
+    skill = GetUpSkill()
+    skill.activate(tipped)
+    phases = []
+    for _ in range(2 * (f.tuck_ramp_ticks + f.tuck_hold_ticks + f.stand_ramp_ticks
+                        + f.stand_hold_ticks) + 10):
+        skill.step(tipped)
+        phases.append(skill.phase.value)
+        if skill.phase.value == "right":
+            break
+    assert [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]] == [
+        "tuck", "stand", "tuck", "stand", "right"], phases
+    assert skill.righting_swings == 1
 
 
 def test_get_up_is_deterministic(physics):

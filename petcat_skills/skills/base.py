@@ -82,13 +82,21 @@ def smoothstep(a: float) -> float:
 
 
 def clip_to_joint_range(q: np.ndarray) -> np.ndarray:
+    """Inside the contract's joint range (the model's stops)."""
     return np.clip(q, robot.JOINT_LOWER, robot.JOINT_UPPER)
+
+
+def clip_to_go1_range(q: np.ndarray) -> np.ndarray:
+    """Inside the range a real Go1 may be commanded to (``robot.ENFORCE_LOWER/UPPER``)."""
+    return np.clip(q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER)
 
 
 class PoseRamp:
     """Move the joint targets from a start pose to a goal pose over ``ticks``, then hold.
 
-    The targets follow a smoothstep in joint space; the gains are the ramp's own.
+    The targets follow a smoothstep in joint space, inside the Go1's range (a pose outside
+    it is a design error the keyframe tests catch; here it is clipped); the gains are the
+    ramp's own.
     """
 
     def __init__(
@@ -100,8 +108,8 @@ class PoseRamp:
         kd: float | np.ndarray,
         smooth: bool = True,
     ) -> None:
-        self.start = clip_to_joint_range(np.asarray(start, dtype=np.float64))
-        self.goal = clip_to_joint_range(np.asarray(goal, dtype=np.float64))
+        self.start = clip_to_go1_range(np.asarray(start, dtype=np.float64))
+        self.goal = clip_to_go1_range(np.asarray(goal, dtype=np.float64))
         self.ticks = max(int(ticks), 1)
         self.kp, self.kd = kp, kd
         self.smooth = smooth

@@ -5,8 +5,9 @@ One open-loop script cannot do this: a naive tuck-roll-fold-stand sequence stood
 of 100 random falls and from none on the back (DESIGN.md section 6). So the sequence looks
 at the projected gravity between phases and picks the next one:
 
-    RIGHT  swing all four legs over the body toward the side that is down (the sign of
-           projected gravity y); on the back, where no side is down, alternate sides
+    RIGHT  swing the upper legs over the body and set the lower ones (keyframes.righting_pose)
+           toward the side that is down (the sign of projected gravity y); on the back,
+           where no side is down, alternate sides
     FOLD   fold the legs back under the belly and let the trunk come to rest; then look again:
            belly down -> TUCK, otherwise RIGHT again (also belly down after two failed
            stands: legs pinned under the trunk, which a roll frees)
@@ -106,7 +107,8 @@ class GetUpSkill(Skill):
             side = -self._last_side if self._last_side else 1
         self._last_side = side
         self.righting_swings += 1
-        goal = keyframes.legs_over_pose(side * f.right_hip, f.right_thigh, f.right_calf)
+        goal = keyframes.righting_pose(side, (f.right_hip, f.right_thigh, f.right_calf),
+                                       (f.push_hip, f.push_thigh, f.push_calf))
         self._enter(Phase.RIGHT, start, goal, f.right_ramp_ticks, f.right_hold_ticks,
                     f.right_kp)
 

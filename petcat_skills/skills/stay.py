@@ -1,5 +1,9 @@
 """``stay``: freeze the joint configuration captured at activation.
 
+The captured angles are clipped into the Go1's command range first: lying, the trunk's
+weight folds the calves past the -2.721 rad a Go1 may be sent, and stay then holds them at
+the limit (they move back ~0.06 rad as it starts).
+
 A plain PD on the captured angles sags under load by tau / kp (about 0.08 rad at the knee
 of a standing Go1 with kp 80), so the skill also feeds forward the joint torques measured
 at activation: the load that was holding the pose keeps holding it, and the PD only has to
@@ -13,7 +17,7 @@ import numpy as np
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_skills import keyframes
-from petcat_skills.skills.base import Skill, SkillContext, clip_to_joint_range
+from petcat_skills.skills.base import Skill, SkillContext, clip_to_go1_range
 
 
 class StaySkill(Skill):
@@ -26,7 +30,7 @@ class StaySkill(Skill):
         self.hold_torque = np.zeros(robot.NUM_JOINTS)
 
     def _on_activate(self, state: RobotState) -> None:
-        self.pose = clip_to_joint_range(state.joints.position.copy())
+        self.pose = clip_to_go1_range(state.joints.position.copy())
         self.hold_torque = np.clip(
             np.nan_to_num(state.joints.effort), -robot.EFFORT_LIMIT, robot.EFFORT_LIMIT
         )
