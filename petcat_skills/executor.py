@@ -88,6 +88,8 @@ WIND_DOWN_STILL_TICKS = 3
 #: ... and the hand-over happens after this many ticks whatever the joints do (1 s).
 WIND_DOWN_MAX_TICKS = 50
 _STOP = np.zeros(3)
+#: Skills that fold the legs on purpose: folded legs after them are no collapse.
+_LOWERING = ("lie_belly", "crouch")
 _THIGH_CALF = np.array([i % 3 != 0 for i in range(robot.NUM_JOINTS)])
 
 
@@ -341,8 +343,8 @@ class SkillExecutorCore:
         skill.activate(state)
         self.active = skill
         self.stats.switches += 1
-        if skill is not self.stay:  # stay keeps whatever height the skill before left
-            self._lowered_by_skill = skill.name in ("lie_belly", "crouch")
+        if skill.name in _LOWERING:
+            self._lowered_by_skill = True
 
     def _walk_allowed(self, state: RobotState) -> bool:
         """False once no request came for ``decision_timeout`` s of robot time."""
@@ -394,6 +396,10 @@ class SkillExecutorCore:
             self._force_get_up = self._force_get_up or self.active is self.get_up
             self.active = None
         self._select(state)
+        if (self._lowered_by_skill and self.active.name not in _LOWERING
+                and not is_folded(state)):
+            # Up again (walk and get_up stand from lying): a later fold is not this skill's.
+            self._lowered_by_skill = False
         try:
             cmd = self.active.step(state, self._context(now))
         except (ContractError, RuntimeError, ValueError) as exc:
@@ -470,6 +476,7 @@ class SkillExecutorCore:
         entering = not self._stale
         if entering:
             self.stats.stale_episodes += 1
+            self._lowered_by_skill = False  # under damping the robot sinks on its own
         self._stale = True
         q = self.state.joints.position if self.state is not None else None
         if self.state is None:

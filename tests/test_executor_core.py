@@ -12,7 +12,7 @@ from petcat_msgs_py import robot
 from petcat_msgs_py.errors import NonFiniteError, SizeError, UnknownIdError
 from petcat_msgs_py.types import ACTIVE_SKILLS, MotorCommand, RobotState, SkillId
 from petcat_sim.physics import PhysicsCore
-from petcat_skills.executor import STALE_STATE_TIMEOUT, SkillExecutorCore
+from petcat_skills.executor import STALE_STATE_TIMEOUT, SkillExecutorCore, is_folded
 from petcat_skills.skills import MAX_BLEND_STEP
 
 
@@ -301,3 +301,33 @@ def test_targets_outside_the_go1_range_are_clipped_and_counted(physics, empty_mo
     values = loop.ex.diagnostics()
     assert int(values["commands_clipped"]) == stats.commands_clipped
     assert int(values["clipped.FR_calf_joint"]) > 10
+
+
+def test_walk_from_lying_stands_up_itself_and_repeated_requests_are_no_collapse(physics):
+    """Regression (a 600 s life): lie_belly, then walk requested again after the switch. The
+    legs were still folded, the executor took it for a collapse under damping and ran a
+    get_up, which the rollout report counts as a fall. The walk policy stands up from lying
+    on its own."""
+    loop = standing_loop(physics)
+    loop.ex.request_skill(SkillId.LIE_BELLY)
+    loop.run(300)
+    assert is_folded(loop.state)
+    for _ in range(3):  # the brain repeats its request at its next decisions
+        loop.ex.request_skill(SkillId.WALK)
+        for _ in range(5):
+            loop.ex.set_cmd_vel([0.3, 0.0, 0.0], loop.physics.time)
+            loop.tick()
+    assert loop.ex.stats.collapse_get_ups == 0
+    assert all(o.active_skill == "walk" for o in loop.outputs[-15:])
+    _walk_then(loop, 60, speed=0.3)
+    assert loop.state.base.position[2] > 0.25 and loop.ex.stats.falls_detected == 0
+    # Standing again, a real collapse (the robot's watchdog damping it) still gets get_up.
+    loop.ex.request_skill(SkillId.STAY)
+    loop.run(60)
+    physics.step_control(MotorCommand.damping(loop.state.joints.position))
+    physics.step(150 * robot.SUBSTEPS)
+    loop.state = physics.state()
+    assert is_folded(loop.state)
+    loop.ex.update_state(loop.state, physics.time)
+    loop.ex.request_skill(SkillId.STAY)
+    assert loop.ex.stats.collapse_get_ups == 1
