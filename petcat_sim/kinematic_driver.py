@@ -69,6 +69,11 @@ FOOT_RADIUS = 0.02
 GRAVITY = 9.81
 STATE_RATE_RANGE = (50.0, 500.0)
 INITIAL_POSES = {"home": robot.HOME_POSE, "belly": robot.BELLY_POSE}
+#: Where the weight folds limp legs: body on the floor, calves near their stop (the MuJoCo
+#: sim lies with its calves at -2.79 rad; BELLY_POSE, a command, stops at the Go1's -2.72).
+LYING_POSE = np.array(
+    [-0.35, 1.18, -2.80, 0.35, 1.18, -2.80, -0.38, 1.17, -2.79, 0.38, 1.17, -2.79]
+)
 
 
 def trunk_height(q: np.ndarray) -> float:
@@ -149,7 +154,7 @@ class KinematicRobot:
             return
         c = self.command
         # The weight folds each joint until it reaches the lying pose (body on the floor).
-        load = np.where((self.q - robot.BELLY_POSE) * STANDING_LOAD < 0.0, STANDING_LOAD, 0.0)
+        load = np.where((self.q - LYING_POSE) * STANDING_LOAD < 0.0, STANDING_LOAD, 0.0)
         viscosity = JOINT_VISCOSITY + c.kd
         # b dq = kp (q* - q) + kd (dq* - dq) + tau + load  ->  dq = a (q_eq - q) + v0
         drive = c.kd * c.dq + c.tau + load

@@ -287,6 +287,7 @@ class TestLockstep:
 
         g.request(SkillId.STAY)
         g.spin_until(lambda: g.active[-1] == "stay", 10.0, "active skill stay again")
+        g.spin_ticks(25)  # lying, the calves first move back into the Go1 range (~0.06 rad)
         lying = g.node.core.state.joints.position.copy()
         g.spin_ticks(100)
         assert trunk_height(g) < 0.12, "stay must hold the lying pose"
