@@ -205,10 +205,19 @@ def test_config_overrides_reach_the_running_nodes(tmp_path, ros_context):
     def parameter(node_name: str, name: str) -> object:
         client = AsyncParameterClient(node, node_name)
         spin_until(client.services_are_ready, 60.0, f"{node_name}'s parameter services")
-        future = client.get_parameters([name])
-        spin_until(future.done, 10.0, f"{node_name}.{name}")
-        value = future.result().values[0]
-        return value
+        # A reply sent before the node has matched our reply reader is dropped ("failed to
+        # send response (timeout)", seen once under a busy core): ask again, the get is
+        # idempotent.
+        deadline = time.monotonic() + 30.0
+        while True:
+            future = client.get_parameters([name])
+            try:
+                spin_until(future.done, 3.0, f"{node_name}.{name}")
+                break
+            except AssertionError:
+                assert proc.poll() is None, f"run_all exited with {proc.returncode}"
+                assert time.monotonic() < deadline, f"no reply for {node_name}.{name} in 30 s"
+        return future.result().values[0]
 
     try:
         spin_until(lambda: "PLAYING" in modes, 90.0, "/petcat/mode PLAYING from the brain")
