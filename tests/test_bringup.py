@@ -164,6 +164,7 @@ class ExtraParticipant(ProbeNode):
         self.sim: float | None = None
         self.modes: list[str] = []
         self.forced: object | None = None
+        self.forced_at = 0.0
         self.strays_sent = 0
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.SENSOR)
         self.node.create_subscription(String, topics.MODE, self._on_mode, qos.LATCHED)
@@ -193,6 +194,7 @@ class ExtraParticipant(ProbeNode):
         value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=mode)
         request = SetParameters.Request(parameters=[Parameter(name="forced_mode", value=value)])
         self.forced = self.params.call_async(request)
+        self.forced_at = time.monotonic()
 
 
 def test_the_summary_matches_the_run_with_another_participant_on_the_graph(
@@ -214,7 +216,10 @@ def test_the_summary_matches_the_run_with_another_participant_on_the_graph(
             sim = extra.sim
             if sim is None or sim < 3.0:
                 continue
-            if extra.forced is None and extra.params.service_is_ready():
+            # (asked again after 3 s without a reply: a reply sent before the brain has
+            # matched our reader is dropped, and setting the mode twice is harmless)
+            if extra.params.service_is_ready() and (extra.forced is None or (
+                    not extra.forced.done() and time.monotonic() - extra.forced_at > 3.0)):
                 extra.force_mode("PLAYING")
             if extra.strays_sent < 60 and sim < duration - 3.0:
                 # old stamps (a held sim at 0, an out-of-order message) and one far ahead
