@@ -70,6 +70,12 @@ class TopicProbe:
             if every is not None:
                 every()
 
+    def spin_up_to(self, done: Callable[[], bool], seconds: float) -> bool:
+        """Spin until ``done()`` (True) or ``seconds`` pass (False); raise if the child exits."""
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: done() or time.monotonic() > end, seconds + 5.0, "a reply")
+        return bool(done())
+
     def spin_for(self, seconds: float, every: Callable[[], None] | None = None) -> None:
         end = time.monotonic() + seconds
         self.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "time", every)
@@ -83,6 +89,25 @@ class TopicProbe:
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def call_resending(client: object, request: object,
+                   spin: Callable[[Callable[[], bool], float], object], *,
+                   timeout: float = 15.0, resend_after: float = 3.0) -> object:
+    """The reply to ``request`` on a service whose repeat is harmless, sent again every
+    ``resend_after`` s without one: a server that has not yet matched our reply reader
+    drops its reply ("failed to send response (timeout)", seen under a busy core).
+    ``spin(done, seconds)`` spins until ``done()`` or ``seconds`` pass."""
+    deadline = time.monotonic() + timeout
+    futures = []
+    while not any(f.done() for f in futures):
+        if time.monotonic() >= deadline:
+            raise AssertionError(f"no reply from {client.srv_name} in {timeout:g} s "
+                                 f"({len(futures)} requests, one every {resend_after:g} s)")
+        futures.append(client.call_async(request))
+        wait = min(resend_after, deadline - time.monotonic())
+        spin(lambda: any(f.done() for f in futures), max(wait, 0.0))
+    return next(f for f in futures if f.done()).result()
 
 
 def sim_fixture(**params: object):

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import REPO
+from helpers import REPO, call_resending
 from test_executor_core import FakePolicy, standing_loop
 
 sys.path.insert(0, str(REPO / "scripts"))
@@ -269,8 +269,9 @@ class TestRunningGraph:
         client = obs.node.create_client(Trigger, "/petcat_sim/reset")
         try:
             assert graph.spin(client.service_is_ready, 10.0), "no /petcat_sim/reset service"
-            future = client.call_async(Trigger.Request())
-            assert graph.spin(future.done, 10.0) and future.result().success
+            # A second reset (after a dropped reply) only sends the clock back again.
+            reply = call_resending(client, Trigger.Request(), graph.spin)
+            assert reply.success, reply.message
         finally:
             obs.node.destroy_client(client)
         reset_at = time.monotonic()

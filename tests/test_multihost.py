@@ -421,7 +421,7 @@ def probe_main(argv: list[str]) -> int:
     goal_pub = node.create_publisher(PointStamped, topics.GOAL, qos.DECISION)
 
     reset_client = node.create_client(Trigger, "/petcat_sim/reset")
-    walk = {"reset": None, "from": 0}  # the reset's future; odom index walking starts at
+    walk = {"resets": [], "from": 0}  # (sent at, future) per reset; odom index walking starts at
 
     def distance() -> float:
         if len(odom) < walk["from"] + 2:
@@ -435,11 +435,17 @@ def probe_main(argv: list[str]) -> int:
     def drive_walk() -> None:
         # The sim went limp before the executor's first command arrived (discovery takes
         # longer than its 100 ms watchdog): stand it up again, then walk from there.
-        if walk["reset"] is None:
+        # A reply the sim sends before it has matched our reply reader is dropped: ask
+        # again every 3 s (a second reset only stands it up again).
+        if not walk["resets"]:
             if executor_drives_sim() and reset_client.service_is_ready():
-                walk["reset"] = reset_client.call_async(Trigger.Request())
+                walk["resets"].append((time.monotonic(), reset_client.call_async(
+                    Trigger.Request())))
             return
-        if not walk["reset"].done():
+        if not any(f.done() for _, f in walk["resets"]):
+            if time.monotonic() - walk["resets"][-1][0] > 3.0:
+                walk["resets"].append((time.monotonic(), reset_client.call_async(
+                    Trigger.Request())))
             return
         if not walk["from"]:
             walk["from"] = max(1, len(odom))

@@ -20,7 +20,14 @@ pytest.importorskip("rclpy")
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
-from helpers import REPO, SimProcess, TopicProbe, bad_motor_commands, sim_fixture  # noqa: E402
+from helpers import (  # noqa: E402
+    REPO,
+    SimProcess,
+    TopicProbe,
+    bad_motor_commands,
+    call_resending,
+    sim_fixture,
+)
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
@@ -356,9 +363,8 @@ class TestLockstep:
             probe.spin_for(0.05)
         client = probe.node.create_client(Trigger, "/petcat_sim/reset")
         probe.spin_until(client.service_is_ready, 10.0, "the ~/reset service")
-        future = client.call_async(Trigger.Request())
-        probe.spin_until(future.done, 10.0, "the reset reply")
-        assert future.result().success, future.result().message
+        reply = call_resending(client, Trigger.Request(), probe.spin_up_to)
+        assert reply.success, reply.message
         probe.spin_until(lambda: len(probe.received[topics.ENTITIES]) >= 2, 5.0,
                          "entities again after the reset")
         assert len(decode_entities(probe.received[topics.ENTITIES][-1][1])) == len(
