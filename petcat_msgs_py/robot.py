@@ -35,9 +35,12 @@ _THIGH_ENFORCE = (-0.663, 2.966)
 _CALF_ENFORCE = (-2.721, -0.888)
 ENFORCE_LOWER = np.array([_HIP_ENFORCE[0], _THIGH_ENFORCE[0], _CALF_ENFORCE[0]] * 4)
 ENFORCE_UPPER = np.array([_HIP_ENFORCE[1], _THIGH_ENFORCE[1], _CALF_ENFORCE[1]] * 4)
+# Peak joint torque (N m) and joint speed at which the motor has no torque left (rad/s):
+# the <limit effort= velocity=> of Unitree's Go1 URDF (unitree_ros, go1_description).
+# Commanded velocities beyond VELOCITY_LIMIT are bogus.
 EFFORT_LIMIT = np.array([23.7, 23.7, 35.55] * 4)
-# Go1 motors reach about 30 rad/s at the joint; commanded velocities beyond that are bogus.
-VELOCITY_LIMIT = np.array([30.1, 30.1, 20.0] * 4)
+VELOCITY_LIMIT = np.array([30.1, 30.1, 20.06] * 4)
+_TORQUE_PER_SPEED = EFFORT_LIMIT / VELOCITY_LIMIT
 
 # Gains a command may carry. Unitree's low-level API accepts more; we cap lower because
 # nothing here needs more and a typo should not reach a motor. KD_MAX also keeps the sim
@@ -63,6 +66,19 @@ TEACHER_KP = 35.0
 
 # The IMU sits off the trunk origin, unrotated (so imu_link and base_link share axes).
 IMU_OFFSET = np.array([-0.01592, -0.06659, -0.00617])
+
+
+def torque_limits(dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest, highest) joint torque the motors can give at joint speeds ``dq``.
+
+    A DC motor's torque-speed line: full EFFORT_LIMIT at rest, falling linearly to none at
+    VELOCITY_LIMIT in the direction of motion, and full EFFORT_LIMIT when braking against
+    it (the form of Isaac Lab's ``DCMotor`` actuator, with saturation torque = peak torque).
+    """
+    slope_dq = _TORQUE_PER_SPEED * dq
+    upper = np.minimum(np.maximum(EFFORT_LIMIT - slope_dq, 0.0), EFFORT_LIMIT)
+    lower = -np.minimum(np.maximum(EFFORT_LIMIT + slope_dq, 0.0), EFFORT_LIMIT)
+    return lower, upper
 
 
 def outside_enforce_range(q: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:

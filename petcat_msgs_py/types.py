@@ -169,9 +169,10 @@ class MotorCommand:
         return np.stack([self.q, self.dq, self.kp, self.kd, self.tau], axis=1)
 
     def torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Motor torque this command produces at joint state (q, dq), clipped to the limits."""
+        """Motor torque this command produces at joint state (q, dq), clipped to what the
+        motors can give at that speed (``robot.torque_limits``)."""
         tau = self.kp * (self.q - q) + self.kd * (self.dq - dq) + self.tau
-        return np.clip(tau, -robot.EFFORT_LIMIT, robot.EFFORT_LIMIT)
+        return np.clip(tau, *robot.torque_limits(dq))
 
 
 @dataclass(frozen=True)

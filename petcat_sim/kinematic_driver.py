@@ -164,13 +164,19 @@ class KinematicRobot:
         decay = np.exp(-rate * dt)
         q_new = np.where(stiff, q_eq + (self.q - q_eq) * decay, self.q + drive / viscosity * dt)
         dq_new = np.where(stiff, rate * (q_eq - q_new), drive / viscosity)
-        # Where the unclipped motor law exceeds the effort limit the motor saturates: the
-        # joint then moves at the speed the limit torque allows against the load.
+        # Where the unclipped motor law exceeds what the motor gives at that speed it
+        # saturates: the joint then moves at the speed where the torque-speed line
+        # (robot.torque_limits) balances the load and the viscosity.
         raw = c.kp * (c.q - q_new) + c.kd * (c.dq - dq_new) + c.tau
-        saturated = np.abs(raw) > robot.EFFORT_LIMIT
+        lower, upper = robot.torque_limits(dq_new)
+        saturated = (raw > upper) | (raw < lower)
         if saturated.any():
-            tau_sat = np.sign(raw) * robot.EFFORT_LIMIT
-            dq_sat = (tau_sat + load) / JOINT_VISCOSITY
+            peak = np.sign(raw) * robot.EFFORT_LIMIT
+            # Driving: tau = peak (1 - |dq| / V); braking against the motion: tau = peak.
+            driving = (peak + load) / (JOINT_VISCOSITY
+                                       + robot.EFFORT_LIMIT / robot.VELOCITY_LIMIT)
+            braking = (peak + load) / JOINT_VISCOSITY
+            dq_sat = np.where(np.sign(driving) == np.sign(peak), driving, braking)
             dq_sat = np.broadcast_to(dq_sat, q_new.shape)
             q_new = np.where(saturated, self.q + dq_sat * dt, q_new)
             dq_new = np.where(saturated, dq_sat, dq_new)

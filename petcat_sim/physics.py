@@ -3,11 +3,13 @@
 Training envs, evaluation scripts, tests and the sim node all drive the robot through this
 class. Each physics step (dt 0.004 s) MuJoCo applies, per motor,
 
-    tau = clip(kp (q* - q) + kd (dq* - dq) + tau_ff, -effort_limit, effort_limit)
+    tau = clip(kp (q* - q) + kd (dq* - dq) + tau_ff, tau_min(dq), tau_max(dq))
 
 as the Go1's motor drivers do: ``apply_command`` writes the command's gains into the
 actuators' affine bias and its targets into ``ctrl``, so the PD runs inside ``mj_step`` at
-the full physics rate with no Python in the loop. If no valid command arrives for
+the full physics rate. Before each step the actuators' force range is set from the joint
+speeds (``robot.torque_limits``: the motors' torque-speed line), so a joint cannot be
+driven faster than its motor turns. If no valid command arrives for
 ``WATCHDOG_TIMEOUT`` (0.1 s of sim time) the core switches to damping (kp 0, kd > 0), the
 real robot's safe mode, and stays there until the next valid command. After a reset the
 robot holds its initial pose until the first command arrives (the watchdog arms then).
@@ -50,6 +52,13 @@ class WatchdogStats:
     history: list[tuple[float, float]] = field(default_factory=list)  # (engaged, released)
 
 
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is a run of consecutive integers, else unchanged."""
+    if np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 class PhysicsCore:
     """The Go1 + living room in MuJoCo with the contract's motor model and sensors."""
 
@@ -72,6 +81,10 @@ class PhysicsCore:
         self._act = np.array(
             [int(np.flatnonzero(m.actuator_trnid[:, 0] == j)[0]) for j in act_ids]
         )
+        # Views (basic slices where the model lays joints and motors out in contract order,
+        # as ours does) keep the per-physics-step torque-speed update cheap.
+        self._vadr = _as_slice(self._vadr)
+        self._act = _as_slice(self._act)
         self._trunk = m.body("trunk").id
         base = m.joint("base")
         self._base_q, self._base_v = base.qposadr[0], base.dofadr[0]
@@ -212,8 +225,15 @@ class PhysicsCore:
                 chunk = min(remaining, steps_to_trip)
             else:
                 chunk = remaining
-            mujoco.mj_step(self.model, self.data, nstep=chunk)
+            for _ in range(chunk):
+                self._limit_torque_to_speed()
+                mujoco.mj_step(self.model, self.data)
             remaining -= chunk
+
+    def _limit_torque_to_speed(self) -> None:
+        lower, upper = robot.torque_limits(self.data.qvel[self._vadr])
+        self.model.actuator_forcerange[self._act, 0] = lower
+        self.model.actuator_forcerange[self._act, 1] = upper
 
     def step_control(self, cmd: MotorCommand) -> RobotState:
         """Apply ``cmd`` and advance one control period (5 physics steps)."""

@@ -46,6 +46,41 @@ def test_motor_torque_follows_the_pd_law_and_limits(core) -> None:
     assert np.all(np.abs(core.state().joints.effort) <= robot.EFFORT_LIMIT + 1e-9)
 
 
+def test_torque_speed_line_of_the_go1_motors() -> None:
+    lower, upper = robot.torque_limits(np.zeros(12))
+    np.testing.assert_array_equal(upper, robot.EFFORT_LIMIT)
+    np.testing.assert_array_equal(lower, -robot.EFFORT_LIMIT)
+    half = 0.5 * robot.VELOCITY_LIMIT
+    lower, upper = robot.torque_limits(half)
+    np.testing.assert_allclose(upper, 0.5 * robot.EFFORT_LIMIT)  # driving: half is left
+    np.testing.assert_array_equal(lower, -robot.EFFORT_LIMIT)  # braking: all of it
+    lower, upper = robot.torque_limits(-2.0 * robot.VELOCITY_LIMIT)
+    np.testing.assert_array_equal(lower, np.zeros(12))  # past no-load speed: no drive
+    np.testing.assert_array_equal(upper, robot.EFFORT_LIMIT)
+
+
+def test_a_joint_driven_hard_never_gets_more_torque_than_its_speed_allows() -> None:
+    core = PhysicsCore("living_room", seed=0)
+    # Lying on its back, legs free: kp 200 towards the far stops swings them fast.
+    core.reset()
+    core.data.qpos[core._base_q + 2] = 0.6
+    core.data.qpos[core._base_q + 3:core._base_q + 7] = [0.0, 1.0, 0.0, 0.0]
+    far = np.where(np.arange(12) % 3 == 2, robot.JOINT_UPPER, robot.JOINT_LOWER)
+    core.apply_command(MotorCommand.create(q=far, kp=robot.KP_MAX, kd=0.0))
+    fastest, at_speed = 0.0, 0
+    for _ in range(60):
+        dq = core.data.qvel[core._vadr].copy()
+        core.step(1)
+        lower, upper = robot.torque_limits(dq)
+        effort = core.state().joints.effort
+        assert np.all(effort <= upper + 1e-9) and np.all(effort >= lower - 1e-9)
+        ratio = np.abs(dq) / robot.VELOCITY_LIMIT
+        fastest = max(fastest, float(ratio.max()))
+        at_speed += int(np.sum(ratio > 0.3))
+    assert at_speed > 0, "the legs never got fast enough for the line to matter"
+    assert fastest < 1.0  # the motors cannot drive a free leg past no-load speed
+
+
 def test_watchdog_engages_exactly_after_100ms_and_releases(core) -> None:
     core.reset()
     core.apply_command(_stand())

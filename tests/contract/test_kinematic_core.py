@@ -78,7 +78,11 @@ def test_saturated_motors_move_at_the_speed_their_torque_allows():
     r.on_command(cmd, 0.0)
     r.advance(0.005)
     calves = slice(2, None, 3)
-    np.testing.assert_allclose(np.abs(r.effort[calves]), robot.EFFORT_LIMIT[calves])
+    # On the torque-speed line: what the motor gives at the speed it reached.
+    _, upper = robot.torque_limits(r.dq)
+    assert np.all(r.dq[calves] > 1.0)
+    np.testing.assert_allclose(r.effort[calves], upper[calves])
+    assert np.all(r.effort[calves] < robot.EFFORT_LIMIT[calves])
     assert np.all(np.abs(r.dq) <= robot.VELOCITY_LIMIT)
 
 
