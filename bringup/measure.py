@@ -6,11 +6,13 @@ written next to the numbers, the result table and the JSON file. No rclpy import
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import pathlib
 import platform
 import sys
+import tempfile
 from collections.abc import Sequence
 
 import numpy as np
@@ -21,11 +23,45 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 # --------------------------------------------------------------------------- the graph
 
 
+#: Domains leased by this process: id -> the open, flock()ed lease file (held until exit).
+_LEASES: dict[int, int] = {}
+#: run_all.py's domain: a user's running cat must never meet a test or a measurement.
+_NEVER_LEASED = (42,)
+
+
+def lease_ros_domain(base: int, span: int, lock_dir: pathlib.Path | None = None) -> int:
+    """A ROS domain id in ``base .. base + span - 1`` that no other process on this machine
+    holds: each petcat test session, benchmark and evaluation flock()s a file per domain
+    and keeps it until it exits (the OS drops the lock of a crashed process). The search
+    starts at ``pid % span`` so concurrent starts rarely contend."""
+    lock_dir = lock_dir or pathlib.Path(tempfile.gettempdir()) / "petcat-ros-domains"
+    lock_dir.mkdir(mode=0o777, exist_ok=True)
+    start = os.getpid() % span
+    for k in range(span):
+        domain = base + (start + k) % span
+        if domain in _LEASES:
+            return domain
+        if domain in _NEVER_LEASED:
+            continue
+        fd = os.open(lock_dir / f"{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _LEASES[domain] = fd
+        return domain
+    raise RuntimeError(f"every ROS domain {base}..{base + span - 1} is held by another petcat "
+                       "process on this machine; wait for one to finish or set ROS_DOMAIN_ID")
+
+
 def use_private_ros_domain(base: int, span: int) -> str:
-    """Set ROS_DOMAIN_ID to ``base + pid % span`` unless one is set, and localhost-only
-    discovery, in this process's environment (the processes it starts inherit both), so a
-    measurement never meets another graph on this machine. Returns the domain id."""
-    os.environ.setdefault("ROS_DOMAIN_ID", str(base + os.getpid() % span))
+    """Set ROS_DOMAIN_ID to a domain leased for this process (``lease_ros_domain``) unless
+    one is set, and localhost-only discovery, in this process's environment (the processes
+    it starts inherit both), so a test session or a measurement never meets another graph
+    on this machine. Returns the domain id."""
+    if "ROS_DOMAIN_ID" not in os.environ:
+        os.environ["ROS_DOMAIN_ID"] = str(lease_ros_domain(base, span))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return os.environ["ROS_DOMAIN_ID"]
 

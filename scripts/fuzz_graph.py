@@ -50,6 +50,7 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
 
 NODE_STATUS = {"petcat_sim": "petcat_sim: sim", "skill_executor": "skill_executor",
@@ -599,8 +600,7 @@ def print_table(result: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    measure.use_private_ros_domain(100, 100)
     from petcat_msgs_py import fuzz, topics
 
     if args.no_faults:

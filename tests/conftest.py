@@ -8,15 +8,19 @@ from __future__ import annotations
 
 import os
 import pathlib
+import sys
 
 import pytest
 
-# Set before anything imports rclpy; child processes inherit it.
-os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+REPO = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # bringup/ is not an installed package
+from bringup.measure import use_private_ros_domain  # noqa: E402
+
+# Set before anything imports rclpy; child processes inherit it. Leased, so two test
+# sessions (or a test session and a benchmark) on one machine never share a domain.
+use_private_ros_domain(10, 90)
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
 SHARED_REFERENCE = REPO.parent / "shared" / "reference"
 
 

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import REPO
 
 from bringup import measure
 
@@ -82,3 +83,36 @@ def test_the_graph_benchmark_runs_briefly_and_reports_every_figure(tmp_path):
     assert r["state_published_to_command_published_ms"]["n"] > 100
     assert set(r["cpu_share_of_one_core"]) == {"sim", "skills", "brain"}
     assert r["nodes_restarted_or_missing"] == [] and r["run_all_exit"] == 0
+
+
+def test_two_processes_never_lease_the_same_ros_domain(tmp_path):
+    # The second process starts where the first one's pid points, yet gets another domain.
+    script = ("import sys, time, pathlib; sys.path.insert(0, sys.argv[2]);"
+              "from bringup import measure;"
+              "print(measure.lease_ros_domain(10, 3, pathlib.Path(sys.argv[1])), flush=True);"
+              "time.sleep(30)")
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path), str(REPO)],
+                              stdout=subprocess.PIPE, text=True) for _ in range(3)]
+    try:
+        domains = [int(p.stdout.readline()) for p in procs]
+        assert sorted(domains) == [10, 11, 12]
+        fourth = subprocess.run([sys.executable, "-c", script, str(tmp_path), str(REPO)],
+                                capture_output=True, text=True, timeout=30)
+        assert fourth.returncode != 0 and "every ROS domain 10..12 is held" in fourth.stderr
+        procs[0].kill()
+        procs[0].wait()
+        again = subprocess.Popen([sys.executable, "-c", script, str(tmp_path), str(REPO)],
+                                 stdout=subprocess.PIPE, text=True)
+        procs.append(again)
+        assert int(again.stdout.readline()) == domains[0]  # a dead holder's lock is free
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+            p.stdout.close()
+
+
+def test_the_run_all_domain_is_never_leased(tmp_path):
+    with pytest.raises(RuntimeError, match="every ROS domain 42..42"):
+        measure.lease_ros_domain(42, 1, tmp_path)
+    assert measure.lease_ros_domain(41, 2, tmp_path) == 41
