@@ -34,11 +34,16 @@ def build_observation(
     last_action: np.ndarray,
     command: np.ndarray,
     default_pose: np.ndarray = robot.HOME_POSE,
+    imu_velocity: np.ndarray | None = None,
 ) -> np.ndarray:
-    """float32 vector: PROPRIO_LAYOUT blocks followed by ``command`` (any length)."""
+    """float32 vector: PROPRIO_LAYOUT blocks followed by ``command`` (any length).
+
+    ``imu_velocity`` is the first block when given (the velocity estimator's output, what a
+    real Go1 has); without it the block comes from the state's odometry twist (the sim's
+    ground truth)."""
     return np.concatenate(
         [
-            imu_linear_velocity(state),
+            imu_linear_velocity(state) if imu_velocity is None else imu_velocity,
             state.imu.angular_velocity,
             state.projected_gravity,
             state.joints.position - default_pose,

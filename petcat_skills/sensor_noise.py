@@ -22,9 +22,13 @@ class SensorNoise:
     gyro: float = 0.08  # rad/s
     tilt: float = 0.02  # rad, random small rotation of the IMU orientation
     linear_velocity: float = 0.05  # m/s, odometry twist
+    # Signals only the velocity estimator reads; 0 draws nothing, so the policies' training
+    # streams stay what they were.
+    accelerometer: float = 0.0  # m/s^2
+    joint_effort: float = 0.0  # N m, the motors' torque estimate
 
 
-NO_NOISE = SensorNoise(0.0, 0.0, 0.0, 0.0, 0.0)
+NO_NOISE = SensorNoise(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _small_rotation(rng: np.random.Generator, sigma: float) -> np.ndarray:
@@ -47,6 +51,10 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ])
 
 
+def _plus_noise(x: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
+    return x + rng.normal(0, sigma, x.shape) if sigma > 0 else x
+
+
 def noisy_state(state: RobotState, rng: np.random.Generator, noise: SensorNoise) -> RobotState:
     """``state`` as a noisy sensor suite would report it."""
     if noise == NO_NOISE:
@@ -59,11 +67,13 @@ def noisy_state(state: RobotState, rng: np.random.Generator, noise: SensorNoise)
             j,
             position=j.position + rng.normal(0, noise.joint_position, j.position.shape),
             velocity=j.velocity + rng.normal(0, noise.joint_velocity, j.velocity.shape),
+            effort=_plus_noise(j.effort, rng, noise.joint_effort),
         ),
         imu=dataclasses.replace(
             imu,
             orientation=quat / np.linalg.norm(quat),
             angular_velocity=imu.angular_velocity + rng.normal(0, noise.gyro, 3),
+            linear_acceleration=_plus_noise(imu.linear_acceleration, rng, noise.accelerometer),
         ),
         base=dataclasses.replace(
             base,

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
@@ -29,6 +30,9 @@ from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConf
 from petcat_skills import fall
 from petcat_skills.observation import build_observation
 from petcat_skills.sensor_noise import NO_NOISE, SensorNoise, noisy_state
+
+if TYPE_CHECKING:
+    from petcat_skills.velocity_estimator import VelocityEstimator
 
 COMMAND_NAMES = ("vx", "vy", "wz")
 #: Command box the walk policy is trained and exported for (m/s, m/s, rad/s).
@@ -182,8 +186,13 @@ class WalkEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: WalkEnvConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: WalkEnvConfig | None = None, seed: int = 0,
+                 velocity_estimator: VelocityEstimator | None = None) -> None:
         self.config = config or WalkEnvConfig()
+        #: where the observation's velocity block comes from: this estimator (updated on
+        #: every observation, as the executor does), or the odometry twist when None
+        self.velocity_estimator = velocity_estimator
+        self.reported: RobotState | None = None
         self.core = PhysicsCore("flat", seed=seed)
         self.randomizer = ModelRandomizer(self.core.model, self.config.randomization)
         self.rng = np.random.default_rng(seed)
@@ -211,6 +220,8 @@ class WalkEnv(gym.Env):
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         self._reset_state()
+        if self.velocity_estimator is not None:
+            self.velocity_estimator.reset()
         cfg = self.config
         self.randomization = self.randomizer.sample(self.rng, self.core.data)
         self.latency = int(self.rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
@@ -224,7 +235,14 @@ class WalkEnv(gym.Env):
     def observe(self) -> np.ndarray:
         """The policy's observation of the current state (noisy as configured)."""
         reported = noisy_state(self.state, self.rng, self.config.noise)
-        return build_observation(reported, self.last_action, self.command)
+        self.reported = reported
+        estimate = None
+        if self.velocity_estimator is not None:
+            estimate = self.velocity_estimator.update(reported)
+            if self.velocity_estimator.module is None:
+                estimate = None  # only collecting its history: observe the odometry
+        return build_observation(reported, self.last_action, self.command,
+                                 imu_velocity=estimate)
 
     def set_command(self, command: np.ndarray) -> None:
         self.command = np.asarray(command, dtype=np.float64).copy()
