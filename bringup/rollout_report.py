@@ -88,7 +88,7 @@ def load_recording(path: str | pathlib.Path) -> Recording:
                 continue  # malformed: the sim rejects it too
             rows = rows.reshape(robot.NUM_JOINTS, -1)
             command_log.append(log_ns)
-            if np.any(robot.outside_enforce_range(rows[:, q_col]) & (rows[:, kp_col] > 0)):
+            if np.any(robot.stiff_targets_outside_enforce_range(rows[:, q_col], rows[:, kp_col])):
                 outside_log.append(log_ns)
         else:
             strings[topic].append((log_ns, msg.data))

@@ -87,6 +87,12 @@ def outside_enforce_range(q: np.ndarray, tolerance: float = 1e-9) -> np.ndarray:
     return (q < ENFORCE_LOWER - tolerance) | (q > ENFORCE_UPPER + tolerance)
 
 
+def stiff_targets_outside_enforce_range(q: np.ndarray, kp: np.ndarray) -> np.ndarray:
+    """Per joint: True where a command holds a target (kp > 0) outside the range a real Go1
+    may be sent. Targets of joints with kp 0 (damping) do nothing and do not count."""
+    return outside_enforce_range(q) & (np.asarray(kp) > 0)
+
+
 def leg_joint_index(leg: str, kind: str) -> int:
     """Index of one joint in JOINT_NAMES, e.g. leg_joint_index("RL", "calf") == 11."""
     return JOINT_NAMES.index(f"{leg}_{kind}_joint")

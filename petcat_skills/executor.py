@@ -57,7 +57,7 @@ from petcat_msgs_py import manifest, robot
 from petcat_msgs_py.errors import ContractError, NonFiniteError
 from petcat_msgs_py.types import Mode, MotorCommand, RobotState, SkillId, as_vector
 from petcat_skills import fall, keyframes
-from petcat_skills.params import DECISION_TIMEOUT
+from petcat_skills.params import DECISION_TIMEOUT, WALK_VELOCITY_SOURCES
 from petcat_skills.policy import LoadedPolicy, PolicyFormatError, load_policy
 from petcat_skills.skills import (
     Blender,
@@ -69,11 +69,17 @@ from petcat_skills.skills import (
     StaySkill,
 )
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE
+from petcat_skills.velocity_estimator import (
+    EstimatorFormatError,
+    VelocityEstimator,
+    load_estimator,
+)
 
 #: No fresh robot state for this long (s) -> damping + error (same as the robot's watchdog).
 STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
 #: Model file of each learned skill under models/.
 POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
+EstimatorLoader = Callable[[], VelocityEstimator]
 DAMPING = "damping"
 #: A walk still on its way to the goal gives way to stay after this many decision timeouts
 #: (``petcat_skills.params.DECISION_TIMEOUT``, the executor's decision_timeout parameter).
@@ -148,8 +154,19 @@ class SkillExecutorCore:
         initial_skill: SkillId = SkillId.STAY,
         get_up_frames: keyframes.GetUpKeyframes = keyframes.GET_UP,
         decision_timeout: float = DECISION_TIMEOUT,
+        walk_velocity: str = "estimator",
+        estimator_loader: EstimatorLoader | None = None,
     ) -> None:
+        if walk_velocity not in WALK_VELOCITY_SOURCES:
+            raise ValueError(f"walk_velocity is {walk_velocity!r}, expected one of "
+                             f"{WALK_VELOCITY_SOURCES}")
         self.models_dir = pathlib.Path(models_dir)
+        self.walk_velocity = walk_velocity
+        self._load_estimator = estimator_loader or (
+            lambda: load_estimator(models_dir=self.models_dir))
+        #: updated every tick from the robot state (so its history is warm when walk starts)
+        self.velocity_estimator: VelocityEstimator | None = None
+        self._estimator_stamp: float | None = None
         self._load = policy_loader or (lambda name: load_policy(name, self.models_dir))
         self.stale_timeout = float(stale_timeout)
         self.decision_timeout = float(decision_timeout)
@@ -282,15 +299,43 @@ class SkillExecutorCore:
         return DAMPING if self.active is None or self._stale else self.active.name
 
     def _context(self, now: float) -> SkillContext:
+        velocity = (None if self.velocity_estimator is None
+                    else self.velocity_estimator.velocity)
         if self._wind_down_ticks is not None:  # walk winding down: stand still, no goal
-            return SkillContext(now=now, cmd_vel=_STOP, cmd_vel_age=0.0, mode=self.mode)
+            return SkillContext(now=now, cmd_vel=_STOP, cmd_vel_age=0.0, mode=self.mode,
+                                imu_velocity=velocity)
         return SkillContext(
             now=now,
             goal_xy=self.goal_xy,
             cmd_vel=self.cmd_vel,
             cmd_vel_age=now - self._cmd_vel_at,
             mode=self.mode,
+            imu_velocity=velocity,
         )
+
+    def _estimate_velocity(self, state: RobotState) -> None:
+        """One estimator update per new robot state, at most one per tick (the estimator
+        was trained on one frame per control period)."""
+        if self.velocity_estimator is None or state.stamp == self._estimator_stamp:
+            return
+        self._estimator_stamp = state.stamp
+        self.velocity_estimator.update(state)
+
+    def _ensure_estimator(self) -> None:
+        """Load the velocity estimator with walk; without a verified one, walk on odometry
+        (one warning, and ``velocity_estimator_missing`` on /diagnostics)."""
+        if self.walk_velocity != "estimator" or self.velocity_estimator is not None \
+                or "velocity_estimator" in self.stats.policy_missing:
+            return
+        try:
+            self.velocity_estimator = self._load_estimator()
+        except (manifest.ModelIntegrityError, EstimatorFormatError, ValueError, TypeError,
+                OSError, RuntimeError) as exc:
+            self.stats.policy_missing["velocity_estimator"] = str(exc)
+            self._warnings.append(
+                f"velocity estimator not installed ({exc}): walk observes the odometry "
+                f"twist instead, which a real Go1 does not measure; rebuild it with "
+                f"python scripts/train_velocity_estimator.py")
 
     def preload_policies(self) -> list[str]:
         """Load every learned skill now (torch start-up takes seconds: doing it on the first
@@ -305,7 +350,7 @@ class SkillExecutorCore:
             except (manifest.ModelIntegrityError, PolicyFormatError, ValueError, TypeError,
                     OSError, RuntimeError):
                 continue
-            self._skills[skill] = PolicySkill(skill.skill_name, policy)
+            self._skills[skill] = self._make_policy_skill(skill, policy)
         return [s.skill_name for s in POLICY_FILES if s in self._skills]
 
     def _policy_skill(self, skill: SkillId) -> Skill | None:
@@ -328,8 +373,15 @@ class SkillExecutorCore:
                 f"({exc}); holding stay instead"
             )
             return None
-        self._skills[skill] = PolicySkill(skill.skill_name, policy)
+        self._skills[skill] = self._make_policy_skill(skill, policy)
         return self._skills[skill]
+
+    def _make_policy_skill(self, skill: SkillId, policy: LoadedPolicy) -> PolicySkill:
+        if skill != SkillId.WALK:
+            return PolicySkill(skill.skill_name, policy)
+        self._ensure_estimator()
+        return PolicySkill(skill.skill_name, policy,
+                           estimated_velocity=self.walk_velocity == "estimator")
 
     def _resolve(self, skill: SkillId) -> Skill:
         """The skill that serves a request (stay when a learned one is unavailable)."""
@@ -395,6 +447,9 @@ class SkillExecutorCore:
             # Re-activate from where the robot is now; a recovery that was cut off resumes.
             self._force_get_up = self._force_get_up or self.active is self.get_up
             self.active = None
+            if self.velocity_estimator is not None:
+                self.velocity_estimator.reset()  # its history is from before the gap
+        self._estimate_velocity(state)
         self._select(state)
         if (self._lowered_by_skill and self.active.name not in _LOWERING
                 and not is_folded(state)):
@@ -422,7 +477,7 @@ class SkillExecutorCore:
         """``cmd`` with its joint targets clipped to the range a real Go1 may be sent."""
         q = np.clip(cmd.q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER)
         # (the blender's gain-weighted mix can land 1e-16 past a limit: not worth a count)
-        changed = (np.abs(q - cmd.q) > 1e-9) & (cmd.kp > 0)
+        changed = robot.stiff_targets_outside_enforce_range(cmd.q, cmd.kp)
         if not np.any(changed):
             return cmd if np.array_equal(q, cmd.q) else cmd.with_q(q)
         self.stats.commands_clipped += 1

@@ -94,8 +94,10 @@ class GetUpKeyframes:
     stand_ramp_ticks: int = 60
     stand_hold_ticks: int = 0
     stand_kp: float = 85.118
-    #: joint damping of every phase (explicit Euler is stable here up to KD_MAX = 5)
-    kd: float = 2.747
+    #: joint damping of every phase (explicit Euler is stable here up to KD_MAX = 5). Raised
+    #: by hand from the tuned 2.747 once the physics had the motors' torque-speed line: it
+    #: brakes the legs the righting roll throws (falls over the speed limit 2 % -> 0.75 %)
+    kd: float = 3.5
     #: projected gravity z below this counts as belly-down (ready to tuck and stand)
     belly_down_gravity_z: float = -0.651
     #: |projected gravity y| below this counts as flat on the back (no side to roll to)

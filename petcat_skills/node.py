@@ -212,7 +212,8 @@ class SkillExecutorNode(Node):
         models_dir = pathlib.Path(c.models_dir) if c.models_dir else manifest.MODELS_DIR
         self.core = SkillExecutorCore(models_dir=models_dir, stale_timeout=c.stale_timeout,
                                       initial_skill=c.initial_skill_id,
-                                      decision_timeout=c.decision_timeout)
+                                      decision_timeout=c.decision_timeout,
+                                      walk_velocity=c.walk_velocity)
         learned = self.core.preload_policies()
         self.get_logger().info(f"learned skills loaded: {', '.join(learned) or 'none'}")
         self.rejections = RejectionCounter()

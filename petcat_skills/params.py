@@ -25,6 +25,8 @@ INITIAL_SKILLS = tuple(s.skill_name for s in SkillId if s != SkillId.HOLD)
 #: brain's longest decision period, 4 s); one still on its way to the goal gets
 #: ``petcat_skills.executor.WALK_TO_GOAL_FACTOR`` times as long.
 DECISION_TIMEOUT = 8.0
+#: Where walk's velocity input can come from (petcat_skills.executor reads this too).
+WALK_VELOCITY_SOURCES = ("estimator", "odometry")
 #: The rate the scripted skills and the policies are timed for (one tick = CONTROL_DT).
 NOMINAL_RATE_HZ = 1.0 / robot.CONTROL_DT
 
@@ -59,6 +61,11 @@ class ExecutorConfig(ParameterTable):
         "walk that reached its goal gives way to stay (one still on its way gets 3x as long): "
         "a dead or silent brain never leaves the robot walking. Keep it above the brain's "
         "longest decision period (4 s)", low=1.0, high=600.0)
+    walk_velocity: str = param(
+        "estimator", "where walk's velocity input comes from: estimator (models/"
+        "velocity_estimator.pt, from joint and IMU signals: what a real Go1 has) or odometry "
+        "(the /odom twist: the sim's ground truth, which a real Go1 does not measure)",
+        choices=WALK_VELOCITY_SOURCES)
     realtime_priority: int = realtime_priority_param()
     diagnostics_rate_hz: float = param(
         1.0, "rate (steady clock) of /diagnostics", low=0.1, high=10.0)

@@ -161,11 +161,16 @@ def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
     ex = rig.fresh_executor()
     ex.recover()  # dispatch get_up now, also for belly-down tangles the tilt test lets pass
     standing_run, stood_at, handed_back_at, swings = 0, None, None, 0
-    peak_speed = 0.0  # largest |dq| / Go1 joint speed limit (the sim does not cap speed)
+    # Largest |dq| / the motors' no-load speed, overall and where the motor was driving the
+    # joint (torque along the motion); the torque-speed line keeps the latter below 1, so
+    # what exceeds it is the joint back-driven (an impact, the trunk's weight) while braking.
+    peak_speed = peak_driven = 0.0
     for t in range(GET_UP_LIMIT_TICKS + STAND_HOLD_TICKS):
         s, active = rig.tick()
-        peak_speed = max(peak_speed, float(np.max(np.abs(s.joints.velocity)
-                                                  / robot.VELOCITY_LIMIT)))
+        ratio = np.abs(s.joints.velocity) / robot.VELOCITY_LIMIT
+        peak_speed = max(peak_speed, float(np.max(ratio)))
+        driving = s.joints.effort * s.joints.velocity > 0
+        peak_driven = max(peak_driven, float(np.max(ratio, where=driving, initial=0.0)))
         swings = max(swings, ex.get_up.righting_swings)
         if handed_back_at is None and t > 0 and active != "get_up":
             handed_back_at = t + 1
@@ -180,6 +185,7 @@ def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
         "handed_back_s": None if handed_back_at is None else handed_back_at * robot.CONTROL_DT,
         "righting_swings": swings,
         "peak_joint_speed_ratio": round(peak_speed, 3),
+        "peak_driven_joint_speed_ratio": round(peak_driven, 3),
         "initial_posture": posture(g0),
         "initial_gravity": [round(float(v), 3) for v in g0],
         "initial_trunk_z": round(float(s0.base.position[2]), 3),
@@ -213,6 +219,8 @@ def eval_get_up(rig: SkillRig, n: int, seed: int) -> dict:
         "by_initial_posture": by_posture,
         "median_peak_joint_speed_ratio": float(np.median(speeds)),
         "runs_over_joint_speed_limit": float(np.mean(speeds > 1.0)),
+        "runs_over_joint_speed_limit_driven": float(np.mean(
+            np.array([r["peak_driven_joint_speed_ratio"] for r in runs]) > 1.0)),
         "failures": [r for r in runs if not r["success"]],
         "passed": rate >= GET_UP_MIN_SUCCESS,
         "_runs": runs,
@@ -260,7 +268,9 @@ def main(argv: list[str] | None = None) -> int:
                      r["passed"]))
         rows.append(("get_up joint speed (info)", "peak |dq| within Go1 limits",
                      f"median peak {r['median_peak_joint_speed_ratio']:.2f} x limit; "
-                     f"{r['runs_over_joint_speed_limit']:.0%} of falls exceed it", True))
+                     f"{r['runs_over_joint_speed_limit']:.1%} of falls exceed it, "
+                     f"{r['runs_over_joint_speed_limit_driven']:.1%} while the motor drives",
+                     True))
     report["wall_s"] = round(time.perf_counter() - t0, 1)
 
     w = [max(len(x[i]) for x in rows) for i in range(3)]

@@ -149,7 +149,7 @@ def _run_from(rig, frm: Variant, sign: float, ticks: int, xy, yaw: float) -> tup
 
 def _outside(rig) -> int:
     cmd = rig.physics.command
-    return int(np.any(robot.outside_enforce_range(cmd.q) & (cmd.kp > 0)))
+    return int(np.any(robot.stiff_targets_outside_enforce_range(cmd.q, cmd.kp)))
 
 
 def _plan_start(rig, frm: Variant, to: Variant, sign: float, ticks: int,

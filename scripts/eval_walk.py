@@ -28,6 +28,11 @@ sys.path.insert(0, str(REPO))
 from petcat_msgs_py import manifest, robot  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy, load_policy_file  # noqa: E402
+from petcat_skills.velocity_estimator import (  # noqa: E402
+    VelocityEstimator,
+    load_estimator,
+    load_estimator_file,
+)
 from petcat_skills.walk import evaluate as ev  # noqa: E402
 from petcat_skills.walk.export import record_walk  # noqa: E402
 from petcat_skills.walk.teacher import DEFAULT_TEACHER_PATH, TeacherPolicy  # noqa: E402
@@ -52,6 +57,12 @@ class Args:
     push_interval: float = 5.0
     teacher_rollouts: bool = False
     """also run the random-command rollouts for the teacher (doubles the time)"""
+    velocity: str = dataclasses.field(default="estimator",
+                                      metadata={"choices": ("estimator", "odometry")})
+    """where the student's velocity input comes from: 'estimator' (what a real Go1 has) or
+    'odometry' (the sim's ground truth); the teacher always reads the odometry"""
+    estimator: str = "models/velocity_estimator.pt"
+    """the velocity estimator; models/ files are loaded through their manifest check"""
     seed: int = 0
     threads: int = 1
     out: str = "runs/walk_eval.json"
@@ -61,6 +72,15 @@ class Args:
 
 def parse_args(argv: list[str] | None = None) -> Args:
     return parse_dataclass_args(Args, argv, __doc__.split("\n\n")[0])
+
+
+def load_velocity_estimator(args: Args) -> VelocityEstimator | None:
+    if args.velocity == "odometry":
+        return None
+    p = pathlib.Path(args.estimator)
+    if p.parent.resolve() == (REPO / "models").resolve():
+        return load_estimator(p.name)
+    return load_estimator_file(p)
 
 
 def load_student(path: str):
@@ -81,25 +101,31 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(args.threads)
     student = load_student(args.policy)
+    estimator = load_velocity_estimator(args)
+    linear_target, yaw_target_0 = ((ev.ESTIMATED_LINEAR_RMSE_TARGET, ev.ESTIMATED_YAW_RMSE_TARGET)
+                                   if estimator else (ev.LINEAR_RMSE_TARGET, ev.YAW_RMSE_TARGET))
+    print(f"student's velocity input: {args.velocity}"
+          + (f" ({args.estimator})" if estimator else " (ground truth)"))
     teacher = TeacherPolicy(args.teacher) if args.teacher else None
     commands = ev.GRID if args.commands == "grid" else SMOKE_COMMANDS
     t_start = time.perf_counter()
     out: dict = {"policy": args.policy, "args": dataclasses.asdict(args), "grid": {}}
 
-    for latency, target in ((0, ev.LINEAR_RMSE_TARGET),
+    for latency, target in ((0, linear_target),
                             (robot.SUBSTEPS, ev.LATENCY_LINEAR_RMSE_TARGET)):
         label = "no latency" if latency == 0 else "one control step (20 ms) of latency"
         print(f"\nTracking, {label} ({args.seconds:g} s each, measured after "
               f"{args.settle:g} s); targets: linear <= {target} m/s"
-              + (f", yaw <= {ev.YAW_RMSE_TARGET} rad/s" if latency == 0 else ""))
+              + (f", yaw <= {yaw_target_0} rad/s" if latency == 0 else ""))
         print(f"{'command (vx,vy,wz)':<20} | {'teacher mean':<20} {'lin':>5} {'yaw':>5}      "
               f"| {'student mean':<20} {'lin':>5} {'yaw':>5}      | pass")
         rows = []
         for c in commands:
-            s = ev.track_command(student.act, c, latency, args.seconds, args.settle, args.seed)
+            s = ev.track_command(student.act, c, latency, args.seconds, args.settle, args.seed,
+                                 velocity_estimator=estimator)
             t = (ev.track_command(teacher.act, c, latency, args.seconds, args.settle, args.seed)
                  if teacher else None)
-            yaw_target = ev.YAW_RMSE_TARGET if latency == 0 else float("inf")
+            yaw_target = yaw_target_0 if latency == 0 else float("inf")
             ok = ev.passes(s, target, yaw_target)
             rows.append({"student": s.as_dict(), "teacher": t.as_dict() if t else None,
                          "pass": ok})
@@ -111,14 +137,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nRandom commands every 1-4 s, {args.rollouts} x {args.rollout_seconds:g} s"
           f" (push: {args.push_speed} m/s sideways every {args.push_interval:g} s)")
     out["rollouts"] = {}
-    policies = [("student", student.act)] + ([("teacher", teacher.act)]
-                                             if teacher and args.teacher_rollouts else [])
-    for name, policy in policies:
+    policies = [("student", student.act, estimator)] + (
+        [("teacher", teacher.act, None)] if teacher and args.teacher_rollouts else [])
+    for name, policy, velocity_estimator in policies:
         for push in (0.0, args.push_speed):
             summary = ev.random_command_rollouts(policy, args.rollouts, args.rollout_seconds,
                                                  push_speed=push,
                                                  push_interval=args.push_interval,
-                                                 seed=args.seed)
+                                                 seed=args.seed,
+                                                 velocity_estimator=velocity_estimator)
             out["rollouts"][f"{name}_push_{push}"] = summary.as_dict()
             print(f"  {name:<8} push {push:3.1f} m/s: falls {summary.falls}/{summary.rollouts}"
                   f"  tracking RMSE linear {summary.linear_rmse:.3f} m/s, "
@@ -141,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         "falls_with_push": r[f"student_push_{args.push_speed}"]["falls"],
         "rollouts": args.rollouts, "rollout_seconds": args.rollout_seconds,
         "inference_p99_ms": latency["p99_ms"],
+        "velocity_input": args.velocity,
+        "linear_rmse_target": linear_target, "yaw_rmse_target": yaw_target_0,
         "command": "python scripts/eval_walk.py " + " ".join(argv if argv is not None
                                                              else sys.argv[1:]),
     }

@@ -74,6 +74,7 @@ class Observer:
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64MultiArray, String, UInt8
 
+        from bringup.monitor import SimClock
         from petcat_msgs_py import qos, topics
 
         self.node = rclpy.create_node("petcat_fault_observer", context=context)
@@ -81,9 +82,11 @@ class Observer:
         self.executor.add_node(self.node)
         self.audit = faults.CommandAudit()
         self.sim_rejections = faults.SimRejections()
+        #: /clock as bringup.monitor.SimClock hears it (a lone stray stamp moves nothing;
+        #: a sim reset or respawn counts once its new stretch is confirmed)
+        self.sim_clock = SimClock()
         self.clock: float | None = None
         self.clock_wall = -1.0
-        self.clock_resets = 0
         self.commands = 0
         self.last_command_wall = -1.0
         self.last_command_sim: float | None = None
@@ -112,6 +115,10 @@ class Observer:
         n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                               qos.DEFAULT)
 
+    @property
+    def clock_resets(self) -> int:
+        return self.sim_clock.resets
+
     # ------------------------------------------------------------------ callbacks
     def _on_clock(self, data: bytes) -> None:
         from petcat_skills.node import peek_stamp_ns
@@ -119,10 +126,8 @@ class Observer:
         ns = peek_stamp_ns(data)
         if ns is None:
             return
-        t = ns * 1e-9
-        if self.clock is not None and t < self.clock - 0.5:
-            self.clock_resets += 1
-        self.clock, self.clock_wall = t, time.monotonic()
+        self.sim_clock.advance(ns * 1e-9)
+        self.clock, self.clock_wall = self.sim_clock.now, time.monotonic()
         self.heard["sim"] = self.clock_wall
 
     def _on_odom(self, data: bytes) -> None:

@@ -130,12 +130,68 @@ def test_walk_runs_when_a_policy_is_installed(physics, empty_models):
     np.testing.assert_allclose(loop.outputs[-1].command.q, robot.HOME_POSE)
 
 
+class ConstantEstimator:
+    """A VelocityEstimator stand-in: counts its updates, always estimates ``velocity``."""
+
+    def __init__(self, velocity=(0.3, -0.1, 0.0)) -> None:
+        self.velocity = np.asarray(velocity, dtype=float)
+        self.updates, self.resets = 0, 0
+
+    def update(self, state):
+        self.updates += 1
+        return self.velocity
+
+    def reset(self) -> None:
+        self.resets += 1
+
+
+def test_walk_observes_the_velocity_estimate_updated_once_per_tick(physics, empty_models):
+    walk, estimator = FakePolicy(action=0.0), ConstantEstimator()
+    loop = standing_loop(physics, models_dir=empty_models, policy_loader=lambda name: walk,
+                         estimator_loader=lambda: estimator)
+    loop.ex.request_skill(SkillId.WALK)
+    loop.ex.set_cmd_vel([0.5, 0.0, 0.0], physics.time)
+    loop.run(10)
+    assert loop.outputs[-1].active_skill == "walk"
+    assert walk.seen and all(np.allclose(obs[:3], estimator.velocity) for obs in walk.seen)
+    ticks_since_loaded = estimator.updates
+    loop.ex.tick(physics.time)  # a second tick on the same state: no second update
+    assert estimator.updates == ticks_since_loaded
+    assert loop.ex.diagnostics().get("policy_missing.velocity_estimator") is None
+
+
+def test_walk_on_odometry_observes_the_twist(physics, empty_models):
+    walk, estimator = FakePolicy(action=0.0), ConstantEstimator()
+    loop = standing_loop(physics, models_dir=empty_models, policy_loader=lambda name: walk,
+                         estimator_loader=lambda: estimator, walk_velocity="odometry")
+    loop.ex.request_skill(SkillId.WALK)
+    loop.run(5)
+    assert estimator.updates == 0
+    assert not np.allclose(walk.seen[-1][:3], estimator.velocity)
+
+
+def test_without_an_estimator_walk_warns_once_and_uses_the_twist(physics, empty_models):
+    loop = standing_loop(physics, models_dir=empty_models,
+                         policy_loader=lambda name: FakePolicy(action=0.0))
+    loop.ex.request_skill(SkillId.WALK)
+    warnings = [w for _ in range(5) for w in loop.tick().warnings]
+    missing = [w for w in warnings if "velocity estimator not installed" in w]
+    assert len(missing) == 1 and "train_velocity_estimator.py" in missing[0]
+    assert loop.outputs[-1].active_skill == "walk"
+    assert "is missing" in loop.ex.diagnostics()["policy_missing.velocity_estimator"]
+
+
+def test_a_bad_walk_velocity_source_is_refused():
+    with pytest.raises(ValueError, match="walk_velocity"):
+        SkillExecutorCore(walk_velocity="gps")
+
+
 def test_a_policy_that_emits_nan_is_replaced_by_stay(physics, empty_models):
     loop = standing_loop(physics, models_dir=empty_models,
                          policy_loader=lambda name: FakePolicy(action=float("nan")))
     loop.ex.request_skill(SkillId.WALK)
     out = loop.tick()
-    assert out.active_skill == "stay" and "non-finite" in out.warnings[0]
+    assert out.active_skill == "stay" and any("non-finite" in w for w in out.warnings)
     assert np.all(np.isfinite(out.command.as_matrix()))
     loop.run(5)  # the broken policy is disabled: no failing and re-trying every tick
     assert all(o.active_skill == "stay" and not o.warnings for o in loop.outputs[-5:])

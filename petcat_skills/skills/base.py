@@ -32,6 +32,9 @@ class SkillContext:
     cmd_vel: np.ndarray | None = None
     cmd_vel_age: float = float("inf")
     mode: Mode = Mode.OBSERVING
+    #: the velocity estimator's body-frame velocity of the IMU point, or None when the
+    #: executor walks on the odometry twist
+    imu_velocity: np.ndarray | None = None
 
 
 class Skill(abc.ABC):

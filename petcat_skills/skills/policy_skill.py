@@ -67,10 +67,13 @@ DEFAULT_COMMANDS: dict[str, CommandFn] = {"walk": walk_command, "crouch": crouch
 class PolicySkill(Skill):
     """A learned skill driven by a ``LoadedPolicy``."""
 
-    def __init__(self, name: str, policy: LoadedPolicy, command_fn: CommandFn | None = None):
+    def __init__(self, name: str, policy: LoadedPolicy, command_fn: CommandFn | None = None,
+                 estimated_velocity: bool = False):
         super().__init__()
         self.name = name
         self.policy = policy
+        #: observe the context's estimated velocity (when it has one) instead of the twist
+        self.estimated_velocity = estimated_velocity
         self.command_fn = command_fn or DEFAULT_COMMANDS.get(name, lambda s, c: {})
         self.last_action = np.zeros(robot.NUM_JOINTS)
 
@@ -89,7 +92,9 @@ class PolicySkill(Skill):
 
     def _on_step(self, state: RobotState, context: SkillContext) -> MotorCommand:
         command = self.command_vector(self.command_fn(state, context))
-        obs = build_observation(state, self.last_action, command, self.policy.default_pose)
+        velocity = context.imu_velocity if self.estimated_velocity else None
+        obs = build_observation(state, self.last_action, command, self.policy.default_pose,
+                                imu_velocity=velocity)
         action = self.policy.act(obs)
         if not np.all(np.isfinite(action)):
             raise NonFiniteError(f"{self.name} policy ({self.policy.source}) returned a "

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from petcat_skills.velocity_estimator import VelocityEstimator
 from petcat_skills.walk.env import PushConfig, WalkEnv, eval_config
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -28,6 +29,9 @@ GRID: tuple[tuple[float, float, float], ...] = (
 LINEAR_RMSE_TARGET = 0.06
 YAW_RMSE_TARGET = 0.15
 LATENCY_LINEAR_RMSE_TARGET = 0.10
+#: Targets (issue 14) when the velocity input is estimated from what a Go1 measures.
+ESTIMATED_LINEAR_RMSE_TARGET = 0.08
+ESTIMATED_YAW_RMSE_TARGET = 0.20
 
 
 @dataclass
@@ -51,10 +55,13 @@ def track_command(
     seconds: float = 10.0,
     settle: float = 2.0,
     seed: int = 0,
+    velocity_estimator: VelocityEstimator | None = None,
 ) -> TrackingResult:
-    """Hold ``command`` for ``seconds`` from standing; measure after ``settle`` seconds."""
+    """Hold ``command`` for ``seconds`` from standing; measure after ``settle`` seconds.
+    With ``velocity_estimator`` the policy observes its estimate instead of the odometry."""
     env = WalkEnv(eval_config(latency_steps=latency_steps, fixed_command=command,
-                              episode_seconds=seconds), seed=seed)
+                              episode_seconds=seconds), seed=seed,
+                  velocity_estimator=velocity_estimator)
     obs, _ = env.reset(seed=seed)
     settle_steps = int(round(settle / 0.02))
     vel = []
@@ -105,6 +112,7 @@ def random_command_rollouts(
     latency_steps: int = 0,
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
+    velocity_estimator: VelocityEstimator | None = None,
 ) -> RolloutSummary:
     """Commands from the training distribution (standing, single-axis, combined, slow-weighted)
     changing every 1-4 s; optionally a sideways shove of ``push_speed`` every ``push_interval``
@@ -115,7 +123,7 @@ def random_command_rollouts(
     falls = 0
     sq_lin, sq_yaw, n = 0.0, 0.0, 0
     for r in range(rollouts):
-        env = WalkEnv(cfg, seed=seed + r)
+        env = WalkEnv(cfg, seed=seed + r, velocity_estimator=velocity_estimator)
         obs, _ = env.reset(seed=seed + r)
         since_change, last_cmd = 0, env.command.copy()
         for _ in range(env.max_steps):
