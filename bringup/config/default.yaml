@@ -98,6 +98,12 @@ skill_executor:
     # range [1, 600]
     decision_timeout: 8.0
 
+    # where walk's velocity input comes from: estimator (models/velocity_estimator.pt, from
+    # joint and IMU signals: what a real Go1 has) or odometry (the /odom twist: the sim's
+    # ground truth, which a real Go1 does not measure)
+    # one of: estimator, odometry
+    walk_velocity: estimator
+
     # SCHED_FIFO priority of every thread of this node, 1-98 (0 = normal scheduling).
     # run_all.py sets it with --realtime-priority in realtime mode; needs root, CAP_SYS_NICE
     # or an rtprio limit, else the node warns and runs at normal priority
