@@ -1,6 +1,6 @@
 """Model files are checked against models/MANIFEST.json before anything opens them (issue 8,
 item 5): a tampered, truncated, padded, missing or unlisted brain.zip, brain_icm.pt,
-walk.pt or crouch.pt is refused before it is unpickled or loaded, with an error that names
+walk.pt, crouch.pt or velocity_estimator.pt is refused before it is unpickled or loaded, with an error that names
 the file and the command that rebuilds it; a brain.zip carrying a pickle payload never runs
 it. The nodes: the brain with ``policy:=trained`` exits 2 with that error, with the default
 ``policy:=auto`` it says so and decides uniformly at random (documented in
@@ -32,7 +32,7 @@ from helpers import REPO
 from petcat_msgs_py import fuzz, manifest
 from petcat_msgs_py.manifest import ModelIntegrityError
 
-MODELS = ("brain.zip", "brain_icm.pt", "walk.pt", "crouch.pt")
+MODELS = ("brain.zip", "brain_icm.pt", "walk.pt", "crouch.pt", "velocity_estimator.pt")
 DAMAGES = ("flipped_byte", "truncated", "padded", "missing", "unlisted")
 
 
@@ -85,6 +85,10 @@ def _load(name: str, models_dir: pathlib.Path) -> object:
         from petcat_brain.evaluate import load_icm
 
         return load_icm(models_dir)
+    if name == "velocity_estimator.pt":
+        from petcat_skills.velocity_estimator import load_estimator
+
+        return load_estimator(name, models_dir)
     from petcat_skills.policy import load_policy
 
     return load_policy(name, models_dir)
@@ -160,6 +164,7 @@ def test_the_intact_copies_load(models_copy):
     assert set(_load("brain_icm.pt", models_copy)) == {"model", "optimizer"}
     for name in ("walk.pt", "crouch.pt"):
         assert _load(name, models_copy).metadata.skill == name.removesuffix(".pt")
+    assert _load("velocity_estimator.pt", models_copy).module is not None
 
 
 class _Payload:
