@@ -1,11 +1,11 @@
 """Model files are checked against models/MANIFEST.json before anything opens them (issue 8,
 item 5): a tampered, truncated, padded, missing or unlisted brain.zip, brain_icm.pt,
-walk.pt, crouch.pt or velocity_estimator.pt is refused before it is unpickled or loaded, with an error that names
-the file and the command that rebuilds it; a brain.zip carrying a pickle payload never runs
-it. The nodes: the brain with ``policy:=trained`` exits 2 with that error, with the default
-``policy:=auto`` it says so and decides uniformly at random (documented in
-petcat_brain/params.py); the skill executor holds stay and says why when walk.pt is
-tampered.
+walk.pt, crouch.pt or velocity_estimator.pt is refused before it is unpickled or loaded,
+with an error that names the file and the command that rebuilds it; a brain.zip carrying a
+pickle payload never runs it. The nodes: the brain with ``policy:=trained`` exits 2 with
+that error, with the default ``policy:=auto`` it says so and decides uniformly at random
+(documented in petcat_brain/params.py); the skill executor holds stay and says why when
+walk.pt is tampered.
 
 Works on copies of the committed models in a temporary folder; models/ is never touched.
 Bad policy metadata (the contract check after the sha256 one) is tests/test_policy.py's.
