@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -55,6 +56,10 @@ def export_standing_walk(models_dir) -> None:
                           command_low=[-1, -1, -1], command_high=[1, 1, 1])
     export_policy(Zero(), meta, models_dir / "walk.pt")
     manifest.record("walk.pt", {"command": "test"}, models_dir=models_dir)
+    # walk ships with the velocity estimator it observes
+    shutil.copyfile(manifest.MODELS_DIR / "velocity_estimator.pt",
+                    models_dir / "velocity_estimator.pt")
+    manifest.record("velocity_estimator.pt", {"command": "test"}, models_dir=models_dir)
 
 
 # --------------------------------------------------------------------------- gym API
