@@ -17,6 +17,7 @@ robot holds its initial pose until the first command arrives (the watchdog arms 
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import mujoco
@@ -101,6 +102,11 @@ class PhysicsCore:
         self._damping_engaged = False
         self._watchdog_armed = False
         self.commands_applied = 0
+        #: physics steps between ``apply_command`` and the motors acting on it (0: the next
+        #: step, as the lockstep graph has it); the sim-to-sim check sets it to model the
+        #: DDS and motor-driver delay of a real robot (petcat_sim.physics_shift)
+        self.command_delay_steps = 0
+        self._in_flight: deque[tuple[int, MotorCommand]] = deque()
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -134,6 +140,7 @@ class PhysicsCore:
     ) -> RobotState:
         """Standing on ``xy`` facing ``yaw`` (pose "home") or lying belly down ("belly")."""
         mujoco.mj_resetData(self.model, self.data)
+        self._in_flight.clear()
         d = self.data
         if pose == "home":
             joints, height = robot.HOME_POSE, robot.HOME_TRUNK_HEIGHT
@@ -159,6 +166,7 @@ class PhysicsCore:
         rng = self.rng if rng is None else rng
         cfg = config or FallenResetConfig()
         mujoco.mj_resetData(self.model, self.data)
+        self._in_flight.clear()
         d = self.data
         quat = rng.normal(size=4)
         quat /= np.linalg.norm(quat)
@@ -194,13 +202,28 @@ class PhysicsCore:
             self._damping_engaged = False
             self.watchdog.released_at = self.time
             self.watchdog.history.append((self.watchdog.engaged_at or 0.0, self.time))
-        self._write_command(cmd)
+        if self.command_delay_steps > 0:
+            self._in_flight.append((self._step_index() + self.command_delay_steps, cmd))
+        else:
+            self._write_command(cmd)
         self.commands_applied += 1
+
+    def _step_index(self) -> int:
+        return round(float(self.data.time) / self.model.opt.timestep)
+
+    def _deliver_due_commands(self) -> None:
+        now = self._step_index()
+        while self._in_flight and self._in_flight[0][0] <= now:
+            self._write_command(self._in_flight.popleft()[1])
 
     def _write_command(self, cmd: MotorCommand) -> None:
         m, d = self.model, self.data
-        m.actuator_biasprm[self._act, 1] = -cmd.kp
-        m.actuator_biasprm[self._act, 2] = -cmd.kd
+        # A gear g other than 1 (a stronger or weaker motor, petcat_sim.randomization) scales
+        # the actuator's length and velocity by g as well as its torque; dividing the gains
+        # by g keeps the PD's target at q* and scales only the torque, by g.
+        gear = m.actuator_gear[self._act, 0]
+        m.actuator_biasprm[self._act, 1] = -cmd.kp / gear
+        m.actuator_biasprm[self._act, 2] = -cmd.kd / gear
         d.ctrl[self._act] = cmd.kp * cmd.q + cmd.kd * cmd.dq + cmd.tau
         self._command = cmd
 
@@ -226,6 +249,8 @@ class PhysicsCore:
             else:
                 chunk = remaining
             for _ in range(chunk):
+                if self._in_flight:
+                    self._deliver_due_commands()
                 self._limit_torque_to_speed()
                 mujoco.mj_step(self.model, self.data)
             remaining -= chunk

@@ -14,6 +14,7 @@ import numpy as np
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim.physics import PhysicsCore
+from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_skills.executor import SkillExecutorCore
 from petcat_skills.skills.base import PoseRamp
 
@@ -30,13 +31,20 @@ class SkillRig:
         make_executor: Callable[[], SkillExecutorCore] = SkillExecutorCore,
         physics: PhysicsCore | None = None,
         record_feet: bool = False,
+        physics_shift: PhysicsShift | None = None,
     ) -> None:
         self.physics = physics if physics is not None else PhysicsCore(scene=scene)
+        self.shift = ShiftedPhysics(self.physics, physics_shift) if physics_shift else None
         self.make_executor = make_executor
         self.executor = make_executor()
         self.state: RobotState = self.physics.state()
         self.record_feet = record_feet
         self.foot_z: list[np.ndarray] = []
+
+    def draw_physics(self, rng: np.random.Generator) -> dict | None:
+        """A new draw of the shifted physics, if the rig has one (else nothing is drawn and
+        None returned). Call it before resetting the robot."""
+        return self.shift.sample(rng).as_dict() if self.shift else None
 
     def fresh_executor(self) -> SkillExecutorCore:
         """A new executor (as after a restart of the node), keeping the robot as it is."""

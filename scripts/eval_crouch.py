@@ -23,12 +23,13 @@ import json
 import pathlib
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest  # noqa: E402
+from petcat_sim.physics_shift import PHYSICS_CHOICES  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.crouch import env as crouch_env  # noqa: E402
 from petcat_skills.crouch import evaluate as crouch_eval  # noqa: E402
@@ -46,6 +47,9 @@ class Args:
     randomized: bool = False  # also evaluate on the training distribution (DR, noise, shoves)
     baseline: bool = True  # also run the nominal stance (zero residual) on the same episodes
     transitions: bool = True  # run the executor transition check
+    physics: str = field(default="nominal", metadata={"choices": PHYSICS_CHOICES})
+    """'shifted': the sim-to-sim check's solver, friction, motors, joints and delay
+    (petcat_sim.physics_shift), drawn per episode"""
     out: str = "runs/eval_crouch.json"  # where the JSON report goes
 
 
@@ -88,8 +92,10 @@ def main(argv: list[str] | None = None) -> int:
     episodes: dict[str, list] = {}
     for randomized in settings:
         cfg = crouch_eval.EvalConfig(episodes=args.episodes, seed=args.seed,
-                                     randomized=randomized)
+                                     randomized=randomized, physics=args.physics)
         where = "randomised+shoves" if randomized else "nominal"
+        if args.physics != "nominal":
+            where += f", {args.physics} physics"
         candidates = {"policy": policy.act}
         if args.baseline:
             candidates["nominal stance (no RL)"] = nominal_stance
@@ -114,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
                                                              "max_foot_off_s", "handed_back_to"))
             target = "" if p["target_height"] is None else f" h {p['target_height']:.2f}"
             print(f"  {'PASS' if p['passed'] else 'FAIL'}  {p['phase']:<28s}{target}  {extra}")
-    main_key = "policy [nominal]"
+    main_key = "policy [nominal" + ("" if args.physics == "nominal"
+                                    else f", {args.physics} physics") + "]"
     passed = summaries[main_key]["passed"] and (transitions is None or transitions["passed"])
     print(f"\n{'PASSED' if passed else 'FAILED'} ({wall:.0f} s)")
     out = pathlib.Path(args.out)

@@ -23,12 +23,13 @@ import json
 import pathlib
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import RobotState, SkillId
+from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift
 from petcat_skills import keyframes
 from petcat_skills.cli import parse_dataclass_args
 from petcat_skills.rig import SkillRig
@@ -57,6 +58,9 @@ class Args:
     n: int = 200  # number of random falls for get_up
     seed: int = 0  # seed of the random falls (fall i uses default_rng([seed, i]))
     scene: str = "living_room"  # physics scene
+    physics: str = field(default="nominal", metadata={"choices": PHYSICS_CHOICES})
+    """'shifted': the sim-to-sim check's solver, friction, motors, joints and delay
+    (petcat_sim.physics_shift), drawn per fall from default_rng([seed, i, 1])"""
     out: str = "runs/eval_skills.json"  # where the JSON report goes
 
 
@@ -199,8 +203,11 @@ def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
 def eval_get_up(rig: SkillRig, n: int, seed: int) -> dict:
     runs = []
     for i in range(n):
+        shift = rig.draw_physics(np.random.default_rng([seed, i, 1]))
         r = eval_get_up_once(rig, np.random.default_rng([seed, i]))
         r["fall"] = i
+        if shift is not None:
+            r["physics"] = shift
         runs.append(r)
     times = [r["time_to_stand_s"] for r in runs if r["success"]]
     by_posture = {}
@@ -235,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"unknown evaluation(s) {sorted(unknown)}; use lie_belly, stay, get_up")
         return 2
-    rig = SkillRig(args.scene)
+    rig = SkillRig(args.scene,
+                   physics_shift=PhysicsShift() if args.physics == "shifted" else None)
     report: dict = {"args": asdict(args)}
     rows: list[tuple[str, str, str, bool]] = []
     t0 = time.perf_counter()
@@ -261,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
         report["get_up"] = r
         report["get_up_runs"] = [{k: v for k, v in x.items() if k != "initial_joints"}
                                  for x in runs]
-        rows.append((f"get_up, {args.n} falls (seed {args.seed})",
+        where = "" if args.physics == "nominal" else f", {args.physics} physics"
+        rows.append((f"get_up, {args.n} falls (seed {args.seed}{where})",
                      f">= {GET_UP_MIN_SUCCESS:.0%} standing within 8 s",
                      f"{r['success_rate']:.1%}; median {r['median_time_to_stand_s']} s, "
                      f"p95 {r['p95_time_to_stand_s']} s; {r['by_initial_posture']}",

@@ -28,13 +28,14 @@ import os
 import pathlib
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from tqdm import tqdm
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, SkillId
+from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift
 from petcat_skills import fall
 from petcat_skills.cli import parse_dataclass_args
 
@@ -93,6 +94,9 @@ class Args:
     only_to: str = ""  # comma-separated to-skills (default: all)
     jobs: int = 2  # worker processes
     scene: str = "living_room"  # physics scene
+    physics: str = field(default="nominal", metadata={"choices": PHYSICS_CHOICES})
+    """'shifted': the sim-to-sim check's solver, friction, motors, joints and delay
+    (petcat_sim.physics_shift), drawn per trial from default_rng([seed, i, j, k, 1])"""
     out: str = "runs/eval_transitions.json"  # where the JSON report goes
 
 
@@ -115,14 +119,14 @@ def pairs(args: Args) -> list[tuple[str, str]]:
 _RIG = None
 
 
-def _rig(scene: str):
+def _rig(scene: str, physics: str):
     global _RIG
     if _RIG is None:
         import torch
 
         from petcat_skills.rig import SkillRig
         torch.set_num_threads(1)
-        _RIG = SkillRig(scene)
+        _RIG = SkillRig(scene, physics_shift=PhysicsShift() if physics == "shifted" else None)
         _RIG.executor.preload_policies()
     return _RIG
 
@@ -184,11 +188,13 @@ def _apply(ex, variant: Variant, sign: float, now: float) -> None:
         ex.set_cmd_vel((vx, vy, sign * wz), now)
 
 
-def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int) -> dict:
+def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int,
+              physics: str = "nominal") -> dict:
     i, j = pair_index
     a, b = FROM_NAMES[i], TO_NAMES[j]
     rng = np.random.default_rng([seed, i, j, k])
-    rig = _rig(scene)
+    rig = _rig(scene, physics)
+    shift = rig.draw_physics(np.random.default_rng([seed, i, j, k, 1]))
     to = BY_NAME[b]
     sign = float(rng.choice([-1.0, 1.0]))
     from_ticks = int(round(rng.uniform(*FROM_SECONDS) / robot.CONTROL_DT))
@@ -238,10 +244,11 @@ def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int) -> dic
         "worst_gravity_z": round(min_gz, 3), "min_trunk_z": round(float(min_z), 3),
         "commands_outside_go1_range": out_of_range,
         "ticks": from_ticks + (0 if fell_before else to_ticks),
+        **({} if shift is None else {"physics": shift}),
     }
 
 
-def _worker(job: tuple[str, tuple[int, int], int, int]) -> dict:
+def _worker(job: tuple[str, tuple[int, int], int, int, str]) -> dict:
     return run_trial(*job)
 
 
@@ -296,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.per_pair < 1 or args.jobs < 1:
         print("--per-pair and --jobs must be >= 1")
         return 2
-    jobs = [(args.scene, (FROM_NAMES.index(a), TO_NAMES.index(b)), k, args.seed)
+    jobs = [(args.scene, (FROM_NAMES.index(a), TO_NAMES.index(b)), k, args.seed, args.physics)
             for a, b in todo for k in range(args.per_pair)]
     t0 = time.perf_counter()
     trials: list[dict] = []
@@ -317,7 +324,8 @@ def main(argv: list[str] | None = None) -> int:
     froms = [a for a in FROM_NAMES if any(a == x for x, _ in todo)]
     tos = [b for b in TO_NAMES if any(b == y for _, y in todo)]
     summary = summarize(trials)
-    print(f"\nfalls / trials after each switch ({args.per_pair} per pair, seed {args.seed}):")
+    print(f"\nfalls / trials after each switch ({args.per_pair} per pair, seed {args.seed}, "
+          f"{args.physics} physics):")
     print(matrix_table(trials, froms, tos))
     print(f"\ntransitions {summary['transitions']}, falls {summary['falls']} "
           f"({summary['fall_rate']:.1%}); target 0")

@@ -26,6 +26,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import manifest, robot  # noqa: E402
+from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy, load_policy_file  # noqa: E402
 from petcat_skills.velocity_estimator import (  # noqa: E402
@@ -63,6 +64,9 @@ class Args:
     'odometry' (the sim's ground truth); the teacher always reads the odometry"""
     estimator: str = "models/velocity_estimator.pt"
     """the velocity estimator; models/ files are loaded through their manifest check"""
+    physics: str = dataclasses.field(default="nominal", metadata={"choices": PHYSICS_CHOICES})
+    """'shifted': the sim-to-sim check's solver, friction, motors, joints and delay
+    (petcat_sim.physics_shift), one draw per grid command (seed + its index) and per rollout"""
     seed: int = 0
     threads: int = 1
     out: str = "runs/walk_eval.json"
@@ -99,13 +103,19 @@ def fmt_result(r: ev.TrackingResult | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.record and args.physics != "nominal":
+        print("--record writes the manifest's evaluation, which is the nominal physics'; "
+              "drop --record or --physics")
+        return 2
+    shift = PhysicsShift() if args.physics == "shifted" else None
     torch.set_num_threads(args.threads)
     student = load_student(args.policy)
     estimator = load_velocity_estimator(args)
     linear_target, yaw_target_0 = ((ev.ESTIMATED_LINEAR_RMSE_TARGET, ev.ESTIMATED_YAW_RMSE_TARGET)
                                    if estimator else (ev.LINEAR_RMSE_TARGET, ev.YAW_RMSE_TARGET))
     print(f"student's velocity input: {args.velocity}"
-          + (f" ({args.estimator})" if estimator else " (ground truth)"))
+          + (f" ({args.estimator})" if estimator else " (ground truth)")
+          + f"; {args.physics} physics")
     teacher = TeacherPolicy(args.teacher) if args.teacher else None
     commands = ev.GRID if args.commands == "grid" else SMOKE_COMMANDS
     t_start = time.perf_counter()
@@ -120,10 +130,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'command (vx,vy,wz)':<20} | {'teacher mean':<20} {'lin':>5} {'yaw':>5}      "
               f"| {'student mean':<20} {'lin':>5} {'yaw':>5}      | pass")
         rows = []
-        for c in commands:
-            s = ev.track_command(student.act, c, latency, args.seconds, args.settle, args.seed,
-                                 velocity_estimator=estimator)
-            t = (ev.track_command(teacher.act, c, latency, args.seconds, args.settle, args.seed)
+        for index, c in enumerate(commands):
+            seed = args.seed if shift is None else args.seed + index
+            s = ev.track_command(student.act, c, latency, args.seconds, args.settle, seed,
+                                 velocity_estimator=estimator, physics_shift=shift)
+            t = (ev.track_command(teacher.act, c, latency, args.seconds, args.settle, seed,
+                                  physics_shift=shift)
                  if teacher else None)
             yaw_target = yaw_target_0 if latency == 0 else float("inf")
             ok = ev.passes(s, target, yaw_target)
@@ -145,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                                                  push_speed=push,
                                                  push_interval=args.push_interval,
                                                  seed=args.seed,
-                                                 velocity_estimator=velocity_estimator)
+                                                 velocity_estimator=velocity_estimator,
+                                                 physics_shift=shift)
             out["rollouts"][f"{name}_push_{push}"] = summary.as_dict()
             print(f"  {name:<8} push {push:3.1f} m/s: falls {summary.falls}/{summary.rollouts}"
                   f"  tracking RMSE linear {summary.linear_rmse:.3f} m/s, "
@@ -169,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
         "rollouts": args.rollouts, "rollout_seconds": args.rollout_seconds,
         "inference_p99_ms": latency["p99_ms"],
         "velocity_input": args.velocity,
+        "physics": args.physics,
         "linear_rmse_target": linear_target, "yaw_rmse_target": yaw_target_0,
         "command": "python scripts/eval_walk.py " + " ".join(argv if argv is not None
                                                              else sys.argv[1:]),

@@ -39,6 +39,7 @@ from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim import go1_model
 from petcat_sim.physics import PhysicsCore
+from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
 from petcat_skills import fall
 from petcat_skills.observation import PROPRIO_SIZE, build_observation
@@ -227,6 +228,8 @@ class CrouchEnvConfig:
     noise: SensorNoise = field(default_factory=SensorNoise)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     rewards: RewardWeights = field(default_factory=RewardWeights)
+    #: the sim-to-sim check's physics (solver, friction, motors, joints, delay), or None
+    physics_shift: PhysicsShift | None = None
 
 
 def eval_config(**overrides: object) -> CrouchEnvConfig:
@@ -258,6 +261,8 @@ class CrouchEnv(gym.Env):
         self.config = config or CrouchEnvConfig()
         self.core = PhysicsCore("flat", seed=seed)
         self.randomizer = ModelRandomizer(self.core.model, self.config.randomization)
+        self.shift = (ShiftedPhysics(self.core, self.config.physics_shift)
+                      if self.config.physics_shift else None)
         self.rng = np.random.default_rng(seed)
         n = robot.NUM_JOINTS
         obs_size = PROPRIO_SIZE + len(COMMAND_NAMES)
@@ -280,6 +285,7 @@ class CrouchEnv(gym.Env):
         self._next_push_time = np.inf
         self._blending = False
         self.randomization = None
+        self.shift_sample = None
         self.command_changed_at = 0.0
         self._height_error_sum = 0.0
 
@@ -294,6 +300,7 @@ class CrouchEnv(gym.Env):
         self._reset_state()
         cfg, rng = self.config, self.rng
         self.randomization = self.randomizer.sample(rng, self.core.data)
+        self.shift_sample = self.shift.sample(rng) if self.shift else None
         self.latency = int(rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
         self._start(options)
         self.height = clip_height(options.get("height", rng.uniform(HEIGHT_LOW, HEIGHT_HIGH)))

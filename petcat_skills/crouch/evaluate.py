@@ -15,6 +15,7 @@ stand -> crouch -> stand -> lie_belly -> get_up -> crouch (see ``transition_chec
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -24,6 +25,7 @@ import numpy as np
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
+from petcat_sim.physics_shift import PhysicsShift
 from petcat_skills.crouch import env as crouch_env
 from petcat_skills.crouch.env import CrouchEnv, eval_config
 
@@ -48,9 +50,14 @@ class EvalConfig:
     #: False: the issue's setting (nominal model, no noise, no pushes); True: the training
     #: distribution (domain randomisation, sensor noise, latency, shoves) as a robustness probe
     randomized: bool = False
+    #: "shifted": the sim-to-sim check's physics (petcat_sim.physics_shift), drawn per episode
+    physics: str = "nominal"
 
     def env_config(self) -> crouch_env.CrouchEnvConfig:
-        return crouch_env.CrouchEnvConfig() if self.randomized else eval_config()
+        cfg = crouch_env.CrouchEnvConfig() if self.randomized else eval_config()
+        if self.physics == "shifted":
+            cfg = dataclasses.replace(cfg, physics_shift=PhysicsShift())
+        return cfg
 
 
 @dataclass
@@ -146,6 +153,7 @@ def summarize(results: list[EpisodeResult], cfg: EvalConfig) -> dict:
         "commands_per_episode": cfg.commands,
         "segment_s": cfg.segment_seconds,
         "randomized": cfg.randomized,
+        "physics": cfg.physics,
         "episodes_passed": sum(r.passed for r in results),
         "commands": len(settles),
         "commands_settled_within_1.5s": int(commands_ok),

@@ -26,6 +26,7 @@ import numpy as np
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim.physics import PhysicsCore
+from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
 from petcat_skills import fall
 from petcat_skills.observation import build_observation
@@ -170,6 +171,8 @@ class WalkEnvConfig:
     rewards: RewardWeights = field(default_factory=RewardWeights)
     #: a fixed command for the whole episode (evaluation), or None to sample
     fixed_command: tuple[float, float, float] | None = None
+    #: the sim-to-sim check's physics (solver, friction, motors, joints, delay), or None
+    physics_shift: PhysicsShift | None = None
 
 
 def eval_config(latency_steps: int = 0, **overrides: object) -> WalkEnvConfig:
@@ -195,6 +198,8 @@ class WalkEnv(gym.Env):
         self.reported: RobotState | None = None
         self.core = PhysicsCore("flat", seed=seed)
         self.randomizer = ModelRandomizer(self.core.model, self.config.randomization)
+        self.shift = (ShiftedPhysics(self.core, self.config.physics_shift)
+                      if self.config.physics_shift else None)
         self.rng = np.random.default_rng(seed)
         n = robot.NUM_JOINTS
         obs_size = len(build_observation(self.core.state(), np.zeros(n), np.zeros(3)))
@@ -214,6 +219,7 @@ class WalkEnv(gym.Env):
         self._next_push_time = np.inf
         self._pending: MotorCommand | None = None
         self.randomization = None
+        self.shift_sample = None
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -224,6 +230,7 @@ class WalkEnv(gym.Env):
             self.velocity_estimator.reset()
         cfg = self.config
         self.randomization = self.randomizer.sample(self.rng, self.core.data)
+        self.shift_sample = self.shift.sample(self.rng) if self.shift else None
         self.latency = int(self.rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
         self.state = self.core.reset(yaw=float(self.rng.uniform(-np.pi, np.pi)))
         self._active = joint_command(self.last_action)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from petcat_sim.physics_shift import PhysicsShift
 from petcat_skills.velocity_estimator import VelocityEstimator
 from petcat_skills.walk.env import PushConfig, WalkEnv, eval_config
 
@@ -43,6 +44,8 @@ class TrackingResult:
     linear_rmse: float
     yaw_rmse: float
     fell: bool
+    #: the shifted physics' draw (petcat_sim.physics_shift), None in the nominal physics
+    physics: dict | None = None
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -56,11 +59,13 @@ def track_command(
     settle: float = 2.0,
     seed: int = 0,
     velocity_estimator: VelocityEstimator | None = None,
+    physics_shift: PhysicsShift | None = None,
 ) -> TrackingResult:
     """Hold ``command`` for ``seconds`` from standing; measure after ``settle`` seconds.
-    With ``velocity_estimator`` the policy observes its estimate instead of the odometry."""
+    With ``velocity_estimator`` the policy observes its estimate instead of the odometry;
+    with ``physics_shift`` it walks in that physics (one seeded draw)."""
     env = WalkEnv(eval_config(latency_steps=latency_steps, fixed_command=command,
-                              episode_seconds=seconds), seed=seed,
+                              episode_seconds=seconds, physics_shift=physics_shift), seed=seed,
                   velocity_estimator=velocity_estimator)
     obs, _ = env.reset(seed=seed)
     settle_steps = int(round(settle / 0.02))
@@ -82,6 +87,7 @@ def track_command(
         linear_rmse=float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))),
         yaw_rmse=float(np.sqrt(np.mean(err[:, 2] ** 2))),
         fell=bool(fell),
+        physics=env.shift_sample.as_dict() if env.shift_sample else None,
     )
 
 
@@ -113,13 +119,15 @@ def random_command_rollouts(
     seed: int = 0,
     progress: Callable[[int], None] | None = None,
     velocity_estimator: VelocityEstimator | None = None,
+    physics_shift: PhysicsShift | None = None,
 ) -> RolloutSummary:
     """Commands from the training distribution (standing, single-axis, combined, slow-weighted)
     changing every 1-4 s; optionally a sideways shove of ``push_speed`` every ``push_interval``
     seconds. Tracking RMSE counts from 1 s after each command change."""
     cfg = eval_config(latency_steps=latency_steps, episode_seconds=seconds,
                       push=PushConfig(speed=push_speed, interval=(push_interval,) * 2,
-                                      lateral=True))
+                                      lateral=True),
+                      physics_shift=physics_shift)
     falls = 0
     sq_lin, sq_yaw, n = 0.0, 0.0, 0
     for r in range(rollouts):
