@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from petcat_msgs_py import robot
 from petcat_sim.physics_shift import PhysicsShift
 from petcat_skills.velocity_estimator import VelocityEstimator
 from petcat_skills.walk.env import PushConfig, WalkEnv, eval_config
@@ -104,6 +105,8 @@ class RolloutSummary:
     push_speed: float
     linear_rmse: float
     yaw_rmse: float
+    #: per fall: the rollout, the second it fell and the shifted physics' draw (or None)
+    fell: list[dict] = dataclasses.field(default_factory=list)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -128,16 +131,19 @@ def random_command_rollouts(
                       push=PushConfig(speed=push_speed, interval=(push_interval,) * 2,
                                       lateral=True),
                       physics_shift=physics_shift)
-    falls = 0
+    fell_in: list[dict] = []
     sq_lin, sq_yaw, n = 0.0, 0.0, 0
     for r in range(rollouts):
         env = WalkEnv(cfg, seed=seed + r, velocity_estimator=velocity_estimator)
         obs, _ = env.reset(seed=seed + r)
         since_change, last_cmd = 0, env.command.copy()
-        for _ in range(env.max_steps):
+        for step in range(env.max_steps):
             obs, _, fell, _, info = env.step(policy(obs))
             if fell:
-                falls += 1
+                fell_in.append({"rollout": r, "seed": seed + r,
+                                "at_s": round((step + 1) * robot.CONTROL_DT, 2),
+                                "physics": env.shift_sample.as_dict() if env.shift_sample
+                                else None})
                 break
             since_change = 0 if not np.array_equal(info["command"], last_cmd) else since_change + 1
             last_cmd = info["command"]
@@ -148,8 +154,9 @@ def random_command_rollouts(
                 n += 1
         if progress:
             progress(r)
-    return RolloutSummary(rollouts, falls, seconds, push_speed,
-                          float(np.sqrt(sq_lin / max(n, 1))), float(np.sqrt(sq_yaw / max(n, 1))))
+    return RolloutSummary(rollouts, len(fell_in), seconds, push_speed,
+                          float(np.sqrt(sq_lin / max(n, 1))), float(np.sqrt(sq_yaw / max(n, 1))),
+                          fell_in)
 
 
 def inference_latency(policy: Policy, calls: int = 5000, seed: int = 0) -> dict:
