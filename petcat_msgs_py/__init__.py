@@ -1,4 +1,4 @@
-"""petcat_msgs_py: the robot contract in code (DESIGN.md section 2).
+"""petcat_msgs_py: the robot contract in code (docs/contract.md).
 
 Plain-Python types and constants import without rclpy::
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 
 class ContractError(ValueError):
-    """A message or value that breaks the robot contract of DESIGN.md section 2."""
+    """A message or value that breaks the robot contract (docs/contract.md)."""
 
     #: short machine-readable reason used as a /diagnostics counter key
     reason = "invalid"

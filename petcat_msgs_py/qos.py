@@ -12,7 +12,7 @@ from rclpy.qos import (
 from petcat_msgs_py import topics
 
 # Robot state at up to 250 Hz: best effort like sensor_msgs drivers, and a queue deep enough
-# that a subscriber busy for a few ms does not drop samples (DESIGN.md section 6).
+# that a subscriber busy for a few ms does not drop samples.
 SENSOR = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=50,

@@ -15,7 +15,7 @@ JOINT_NAMES: tuple[str, ...] = tuple(
 )
 NUM_JOINTS = len(JOINT_NAMES)
 
-# Control and physics timing (DESIGN.md section 3).
+# Control and physics timing (docs/contract.md).
 PHYSICS_DT = 0.004
 CONTROL_DT = 0.02
 SUBSTEPS = round(CONTROL_DT / PHYSICS_DT)

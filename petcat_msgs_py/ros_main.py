@@ -64,7 +64,7 @@ def run_node(
     after the spin loop (signal_name None when the node finished by itself), before the node
     is destroyed."""
     # Measured here: 0.2 core with EventsExecutor at 250 Hz robot state vs 0.5 with
-    # SingleThreadedExecutor (DESIGN.md section 6).
+    # SingleThreadedExecutor.
     from rclpy.experimental import EventsExecutor
 
     stop_signal = StopSignal()

@@ -1,4 +1,4 @@
-"""Topic names, message types, frames and QoS kinds of the robot contract (DESIGN.md section 2).
+"""Topic names, message types, frames and QoS kinds of the robot contract (docs/contract.md).
 
 Plain data, no rclpy import: ``petcat_msgs_py.qos`` turns the QoS kinds into rclpy profiles.
 """

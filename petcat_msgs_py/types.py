@@ -1,7 +1,7 @@
 """Plain-Python contract types (no rclpy): commands, robot state, mood, skill ids, modes.
 
 These are what the cores, training envs and tests use. ``petcat_msgs_py.codec`` converts
-them to and from the standard ROS messages of DESIGN.md section 2.
+them to and from the standard ROS messages of docs/contract.md.
 """
 
 from __future__ import annotations

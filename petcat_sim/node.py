@@ -1,4 +1,4 @@
-"""The MuJoCo sim as a ROS 2 node: the robot side of the contract (DESIGN.md section 2).
+"""The MuJoCo sim as a ROS 2 node: the robot side of the contract (docs/contract.md).
 
 Publishes /joint_states, /imu/data, /odom (sensor QoS) and /clock at ``state_rate_hz``,
 /petcat/play_target (the ball in odom) at ``play_target_rate_hz``, the latched

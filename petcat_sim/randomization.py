@@ -3,8 +3,9 @@
 Generic over scenes and skills (the walk and crouch training envs both use it): every
 episode ``ModelRandomizer.sample(rng)`` restores the nominal model and draws a new one.
 Motor strength scales the actuators' gear, so it scales the torque the PD law produces and
-the effort limit together, like a weaker or stronger motor; the physics core keeps writing
-kp/kd into the actuator bias each command, which this module never touches.
+the effort limit together, like a weaker or stronger motor; the physics core writes kp/kd
+into the actuator bias each command divided by the gear, so the PD's target stays where the
+command puts it (before 2026-12-18 it did not: a gear g moved the target to q*/g).
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@
     with FrameGrabber(core.model, 640, 480, camera="follow") as grab:
         rgb = grab(core.data)          # (480, 640, 3) uint8
 
-Shadows and reflections are off: about 10 frames/s at 640x480 here instead of 2 (DESIGN.md
-section 5). The scene defines the cameras "overview" (the whole room) and "follow" (tracks
+Shadows and reflections are off: about 10 frames/s at 640x480 here instead of 2 (measured
+here). The scene defines the cameras "overview" (the whole room) and "follow" (tracks
 the trunk). MUJOCO_GL is read when mujoco is first imported, so this module sets it to
 ``egl`` when unset before importing mujoco; if mujoco was imported earlier without it, the
 grabber still creates its own EGL (then OSMesa) context rather than the default GLFW one.

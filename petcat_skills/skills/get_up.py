@@ -2,7 +2,7 @@
 fallen pose (on its back, on a side, belly down, legs tangled).
 
 One open-loop script cannot do this: a naive tuck-roll-fold-stand sequence stood up from 23
-of 100 random falls and from none on the back (DESIGN.md section 6). So the sequence looks
+of 100 random falls and from none on the back (an early measurement). So the sequence looks
 at the projected gravity between phases and picks the next one:
 
     RIGHT  swing the upper legs over the body and set the lower ones (keyframes.righting_pose)

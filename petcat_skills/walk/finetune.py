@@ -1,8 +1,8 @@
 """RL fine-tune of the distilled walk policy: PPO on the velocity-tracking reward, anchored to
 the expert.
 
-A plain PPO fine-tune of a distilled walker collapsed to standing still here (DESIGN.md
-section 6), so this one keeps the student anchored: every update adds a behaviour-cloning
+A plain PPO fine-tune of a distilled walker collapsed to standing still here (an early
+experiment of this project), so this one keeps the student anchored: every update adds a behaviour-cloning
 term to the expert's latency-aware labels of the very states the rollout visited, the
 exploration noise is small, and the critic is warmed up on the distilled policy's returns
 before the actor moves. Only the gait MLP trains; the command map (the part that makes the

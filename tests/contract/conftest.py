@@ -1,6 +1,6 @@
 """Fixtures of the robot-driver conformance suite (``tests/contract/``).
 
-The suite checks what DESIGN.md sections 2-3 promise of the robot side against any driver
+The suite checks what docs/contract.md promises of the robot side against any driver
 started by a shell command. Which drivers:
 
     pytest tests/contract                                   # both built-in drivers

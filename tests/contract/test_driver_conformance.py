@@ -1,4 +1,4 @@
-"""Robot-driver conformance: what DESIGN.md sections 2-3 promise of the robot side.
+"""Robot-driver conformance: what docs/contract.md promises of the robot side.
 
 Runs against every driver ``tests/contract/conftest.py`` selects (by default the MuJoCo sim
 and the kinematic driver, two unrelated implementations of the contract), each started once
