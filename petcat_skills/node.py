@@ -10,9 +10,10 @@ Robot state in, one motor command per control tick out:
 - **realtime**: event-driven. The core ticks on the first fresh state at or after each
   control period (``control_rate_hz``, 50) of robot-state time, so a command leaves
   within a fraction of a millisecond of the state it answers (one period of latency
-  visibly degrades walking: scripts/eval_walk.py's latency grid). A steady-clock watchdog at the control rate
-  covers the stale case: no fresh robot state for ``stale_timeout`` (100 ms) -> the core's
-  damping command at the control rate, active skill ``damping``, ERROR on /diagnostics.
+  visibly degrades walking: scripts/eval_walk.py's latency grid). A steady-clock watchdog
+  at the control rate covers the stale case: no fresh robot state for ``stale_timeout``
+  (100 ms) -> the core's damping command at the control rate, active skill ``damping``,
+  ERROR on /diagnostics.
 - **lockstep**: every robot state message is one tick (the sim advances one 20 ms period
   per command and republishes its state while it waits). A lockstep sim without state is
   frozen, not running open-loop, so a stale state is reported (ERROR) but no damping is

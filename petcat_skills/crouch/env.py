@@ -225,6 +225,9 @@ class CrouchEnvConfig:
     push: PushConfig = field(default_factory=PushConfig)
     #: physics steps (of 5 per control period) the previous command keeps running
     latency_steps: tuple[int, int] = (0, 2)
+    #: s from a command being sent to the motors acting on it, drawn per episode (the
+    #: physics core's command delay: DDS and motor-driver latency, up to two control periods)
+    command_delay: tuple[float, float] = (0.0, 0.040)
     noise: SensorNoise = field(default_factory=SensorNoise)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     rewards: RewardWeights = field(default_factory=RewardWeights)
@@ -234,7 +237,8 @@ class CrouchEnvConfig:
 
 def eval_config(**overrides: object) -> CrouchEnvConfig:
     """Nominal model, no noise, no latency, no pushes: the evaluation setting."""
-    cfg = CrouchEnvConfig(latency_steps=(0, 0), noise=NO_NOISE, randomization=NOMINAL,
+    cfg = CrouchEnvConfig(latency_steps=(0, 0), command_delay=(0.0, 0.0), noise=NO_NOISE,
+                          randomization=NOMINAL,
                           push=PushConfig(enabled=False))
     return dataclasses.replace(cfg, **overrides)
 
@@ -300,6 +304,9 @@ class CrouchEnv(gym.Env):
         self._reset_state()
         cfg, rng = self.config, self.rng
         self.randomization = self.randomizer.sample(rng, self.core.data)
+        low, high = cfg.command_delay
+        delay = rng.uniform(low, high) if high > low else low  # no draw: evaluations keep seeds
+        self.core.command_delay_steps = int(round(delay / robot.PHYSICS_DT))
         self.shift_sample = self.shift.sample(rng) if self.shift else None
         self.latency = int(rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
         self._start(options)

@@ -2,11 +2,11 @@
 the expert.
 
 A plain PPO fine-tune of a distilled walker collapsed to standing still here (an early
-experiment of this project), so this one keeps the student anchored: every update adds a behaviour-cloning
-term to the expert's latency-aware labels of the very states the rollout visited, the
-exploration noise is small, and the critic is warmed up on the distilled policy's returns
-before the actor moves. Only the gait MLP trains; the command map (the part that makes the
-policy walk slowly) and the input normalisation stay fixed.
+experiment of this project), so this one keeps the student anchored: every update adds a
+behaviour-cloning term to the expert's latency-aware labels of the very states the rollout
+visited, the exploration noise is small, and the critic is warmed up on the distilled
+policy's returns before the actor moves. Only the gait MLP trains; the command map (the part
+that makes the policy walk slowly) and the input normalisation stay fixed.
 
 Written as its own small PPO (CleanRL's ppo_continuous_action layout) rather than SB3's,
 because SB3's PPO has no hook for an auxiliary loss on the rollout batch.
