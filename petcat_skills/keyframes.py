@@ -63,45 +63,45 @@ class GetUpKeyframes:
     """``get_up``: a closed-loop keyframe sequence (see skills/get_up.py for the phases).
 
     Every pose lies inside the range a real Go1 may be sent (``robot.ENFORCE_LOWER/UPPER``;
-    tests/test_skills.py checks it). Tuned inside it by ``python scripts/tune_get_up.py
-    --generations 12 --popsize 12 --n 60 --sigma 0.2 --seed 1000`` (CMA-ES from the ``cma``
-    package, 144 candidates x 60 training falls, 32 min on one shared core; cost =
-    failures, falls over the Go1 joint-speed limit, mean time-to-stand), started from the
-    earlier keyframes clipped into the range. Those earlier keyframes swung every leg to
-    thigh 4.45 / calf -2.80 rad, past what a Go1 takes; clipped, they stood up from 93 % of
-    200 fresh falls (seed 2000). These: 100 %, mean 2.80 s, 2 % over the speed limit.
+    tests/test_skills.py checks it). Tuned inside it by CMA-ES (the ``cma`` package) in the
+    physics with the motors' torque-speed line: ``python scripts/tune_get_up.py
+    --generations 6 --popsize 8 --n 100 --sigma 0.1`` (48 candidates x 100 training falls,
+    seed 1000, 34 min niced on a shared machine; cost = failures, falls over the Go1
+    joint-speed limit, mean time-to-stand), started from the keyframes before it (themselves
+    tuned without the torque-speed line, then kd raised by hand to 3.5). On 800 falls
+    never used in tuning (seeds 0, 2000 and 5) both stand up from every one; falls taking a
+    joint past its no-load speed: 3 of 800 (before: 10 of 800), all back-driven while the
+    motor brakes.
     """
 
     # righting: the upper legs reach over the body toward the side that is down ...
-    right_hip: float = 0.666
-    right_thigh: float = 2.368
-    right_calf: float = -2.061
+    right_hip: float = 0.663
+    right_thigh: float = 2.367
+    right_calf: float = -2.06
     right_ramp_ticks: int = 4
     right_hold_ticks: int = 40
-    right_kp: float = 76.817
+    right_kp: float = 78.016
     # ... and the legs underneath push (hip signed as for the right side down)
-    push_hip: float = 0.355
-    push_thigh: float = 2.966
-    push_calf: float = -2.638
+    push_hip: float = 0.014
+    push_thigh: float = 2.813
+    push_calf: float = -2.245
     # fold back under the belly after a righting swing, then look again
     fold_ramp_ticks: int = 4
     fold_hold_ticks: int = 0
     # belly-down: tuck into BELLY_POSE before standing
     tuck_ramp_ticks: int = 4
     tuck_hold_ticks: int = 30
-    tuck_kp: float = 49.366
+    tuck_kp: float = 57.327
     # stand: BELLY_POSE -> STAND_POSE
     stand_ramp_ticks: int = 60
     stand_hold_ticks: int = 0
-    stand_kp: float = 85.118
-    #: joint damping of every phase (explicit Euler is stable here up to KD_MAX = 5). Raised
-    #: by hand from the tuned 2.747 once the physics had the motors' torque-speed line: it
-    #: brakes the legs the righting roll throws (falls over the speed limit 2 % -> 0.75 %)
-    kd: float = 3.5
+    stand_kp: float = 95.655
+    #: joint damping of every phase (explicit Euler is stable here up to KD_MAX = 5)
+    kd: float = 2.902
     #: projected gravity z below this counts as belly-down (ready to tuck and stand)
-    belly_down_gravity_z: float = -0.651
+    belly_down_gravity_z: float = -0.6
     #: |projected gravity y| below this counts as flat on the back (no side to roll to)
-    back_gravity_y: float = 0.206
+    back_gravity_y: float = 0.143
     tuck_pose: tuple[float, ...] = field(default=tuple(BELLY_POSE))
     stand_pose: tuple[float, ...] = field(default=tuple(STAND_POSE))
 
