@@ -172,6 +172,17 @@ def main(argv: list[str] | None = None) -> int:
             results[name][p] = summarize(name, json.loads(path.read_text()))
             results[name][p]["exit_code"] = rc
 
+    # Evaluations left out by --only keep their last reports in --out-dir in the table.
+    earlier = []
+    for name in EVALUATIONS:
+        for p in PHYSICS_CHOICES:
+            path = out / f"{name}_{p}.json"
+            if name not in wanted and path.exists():
+                results.setdefault(name, {})[p] = summarize(name, json.loads(path.read_text()))
+                earlier.append(path.name)
+    wanted = [name for name in EVALUATIONS if name in results]
+    if earlier:
+        print(f"\nfrom earlier runs in {out}: {', '.join(earlier)}")
     print("\n| evaluation | nominal physics | shifted physics | target (shifted) | met |")
     print("|---|---|---|---|---|")
     verdicts = {}
@@ -182,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | {cell(name, results[name].get('nominal'))} | {cell(name, shifted)} "
               f"| {TARGETS[name]} | {met} |")
     report = {"args": asdict(args), "results": results, "shifted_targets_met": verdicts,
-              "wall_s": walls}
+              "wall_s": walls, "from_earlier_runs": earlier}
     (out / "sim2sim.json").write_text(json.dumps(report, indent=1) + "\n")
     print(f"\nwall per evaluation (s): {walls}\nreport written to {out / 'sim2sim.json'}")
     if args.smoke:  # a few cases measure nothing: the smoke checks that everything runs
