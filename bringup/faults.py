@@ -20,7 +20,7 @@ import numpy as np
 from petcat_msgs_py import codec
 from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.types import MotorCommand, quat_to_matrix
-from petcat_skills.fall import FALLEN_GRAVITY_Z
+from petcat_skills.fall import FALLEN_GRAVITY_Z, LEVEL_GRAVITY_Z
 
 #: The nodes the fault injector kills, in turn.
 NODES = ("skills", "brain", "sim")
@@ -36,8 +36,6 @@ TARGET_DECISION_AFTER_RESTART_S = 8.0
 TARGET_RSS_GROWTH = 0.05
 TARGET_UPRIGHT_FRACTION = 0.95
 TARGET_LONGEST_FALLEN_S = 10.0
-#: Projected gravity z below this counts as upright (bringup/rollout_report.py uses the same).
-UPRIGHT_GRAVITY_Z = -0.9
 #: Trunk height (m) above which a robot in ``stay`` or ``walk`` counts as standing (home pose
 #: 0.278 m, a damped collapse rests at about 0.1 m).
 STANDING_HEIGHT = 0.2
@@ -175,13 +173,13 @@ class PostureLog:
             dt = t - self._last[0]
             if 0.0 < dt <= self.max_gap:
                 self.total_time += dt
-                if self._last[1] < UPRIGHT_GRAVITY_Z:
+                if self._last[1] < LEVEL_GRAVITY_Z:
                     self.upright_time += dt
                 if self._fallen_since is not None:
                     self._fallen_elapsed += dt
         if self._fallen_since is None and gz > FALLEN_GRAVITY_Z:
             self._fallen_since, self._fallen_elapsed = t, 0.0
-        elif self._fallen_since is not None and gz < UPRIGHT_GRAVITY_Z:
+        elif self._fallen_since is not None and gz < LEVEL_GRAVITY_Z:
             self.stretches.append(self._fallen_elapsed)
             self._fallen_since = None
         self._last = (t, gz)
@@ -216,7 +214,7 @@ def standing_under_brain_control(active_skill: str | None, decided_skill: str | 
         return False
     if decided_skill != "hold" and active_skill != decided_skill:
         return False
-    if gz >= UPRIGHT_GRAVITY_Z:
+    if gz >= LEVEL_GRAVITY_Z:
         return False
     if active_skill not in STANDING_SKILLS:
         return True

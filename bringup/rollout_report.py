@@ -20,9 +20,9 @@ import numpy as np
 
 from petcat_msgs_py import robot, topics
 from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
+from petcat_skills.fall import LEVEL_GRAVITY_Z
 
 #: Projected gravity z below this counts as upright (z = -1 is level).
-UPRIGHT_GZ = -0.9
 #: The recovery skill; each of its episodes is one fall.
 GET_UP = "get_up"
 
@@ -176,7 +176,7 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
 
     in_window = (rec.imu_t >= start) & (rec.imu_t <= end)
     gz = rec.imu_gz[in_window]
-    upright_fraction = float(np.mean(gz < UPRIGHT_GZ)) if len(gz) else None
+    upright_fraction = float(np.mean(gz < LEVEL_GRAVITY_Z)) if len(gz) else None
     get_ups = [hi - lo for s, lo, hi in skill_segs if s == GET_UP]
     # A get_up still running at the end has not finished: its time is a lower bound.
     unfinished = bool(skill_segs and skill_segs[-1][0] == GET_UP)
@@ -228,7 +228,7 @@ def table_markdown(report: dict[str, object]) -> str:
         f"({_fmt(report['mode_switches_per_min'], '.2f')} / min); skill switches: "
         f"{report['skill_switches']} ({_fmt(report['skill_switches_per_min'], '.2f')} / min)",
         f"- median skill run-length: {_fmt(report['median_skill_run_length_s'], '.2f')} s",
-        f"- time upright (projected gravity z < {UPRIGHT_GZ}): "
+        f"- time upright (projected gravity z < {LEVEL_GRAVITY_Z}): "
         + ("-" if upright is None else f"{100 * upright:.1f} % ({report['time_upright_s']:.1f} s"
            f", {report['imu_samples']} IMU samples)"),
         f"- falls (get_up episodes): {report['falls']}"
@@ -266,7 +266,7 @@ def plot_timeline(report: dict[str, object], rec: Recording, path: str | pathlib
     ax.set_title("petcat rollout: mode and active skill over simulated time")
     sel = (rec.imu_t >= start) & (rec.imu_t <= end)
     ax_g.plot(rec.imu_t[sel] - start, rec.imu_gz[sel], lw=0.8)
-    ax_g.axhline(UPRIGHT_GZ, color="gray", ls="--", lw=0.8)
+    ax_g.axhline(LEVEL_GRAVITY_Z, color="gray", ls="--", lw=0.8)
     ax_g.set_ylabel("gravity z")
     ax_g.set_xlabel("simulated time since the first mode (s)")
     ax_g.set_xlim(0, max(1e-3, end - start))

@@ -28,15 +28,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import RobotState, SkillId
+from petcat_msgs_py.types import SkillId
 from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift
-from petcat_skills import keyframes
+from petcat_skills import fall, keyframes
 from petcat_skills.cli import parse_dataclass_args
 from petcat_skills.rig import SkillRig
 
 # Targets of issue 3.
 LIE_MAX_HEIGHT = 0.10
-LIE_UPRIGHT_GRAVITY_Z = -0.9
 LIE_STABLE_TICKS = 100  # 2 s
 LIE_MAX_STEPS = 405
 LIE_MAX_SPEED = 0.05  # m/s: "stable" = trunk at rest
@@ -45,8 +44,6 @@ STAY_SETTLE_STEPS = 25  # 0.5 s
 STAY_MAX_DRIFT = 0.02
 GET_UP_MIN_SUCCESS = 0.98
 GET_UP_LIMIT_TICKS = 400  # 8 s
-STAND_HEIGHT = 0.25
-STAND_GRAVITY_Z = -0.95
 STAND_HOLD_TICKS = 25  # standing must hold 0.5 s to count (not a tick mid-roll)
 
 
@@ -68,11 +65,6 @@ def parse_args(argv: list[str] | None = None) -> Args:
     return parse_dataclass_args(Args, argv, __doc__.split("\n")[0])
 
 
-def is_standing(state: RobotState) -> bool:
-    return bool(state.base.position[2] >= STAND_HEIGHT
-                and state.projected_gravity[2] < STAND_GRAVITY_Z)
-
-
 # ---------------------------------------------------------------------- lie_belly
 def eval_lie_belly(rig: SkillRig) -> dict:
     rig.stand()
@@ -87,7 +79,7 @@ def eval_lie_belly(rig: SkillRig) -> dict:
         speed.append(np.linalg.norm(s.base.linear_velocity))
         if done_at is None and ex.active.done:
             done_at = t + 1
-    ok = (np.array(z) <= LIE_MAX_HEIGHT) & (np.array(gz) < LIE_UPRIGHT_GRAVITY_Z) \
+    ok = (np.array(z) <= LIE_MAX_HEIGHT) & (np.array(gz) < fall.LEVEL_GRAVITY_Z) \
         & (np.array(speed) < LIE_MAX_SPEED)
     # first tick that starts LIE_STABLE_TICKS consecutive good ticks
     window = np.convolve(ok.astype(int), np.ones(LIE_STABLE_TICKS, int), "valid")
@@ -178,7 +170,7 @@ def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
         swings = max(swings, ex.get_up.righting_swings)
         if handed_back_at is None and t > 0 and active != "get_up":
             handed_back_at = t + 1
-        standing_run = standing_run + 1 if is_standing(s) else 0
+        standing_run = standing_run + 1 if fall.is_standing(s) else 0
         if standing_run == STAND_HOLD_TICKS:
             stood_at = t + 2 - STAND_HOLD_TICKS  # ticks from dispatch to the first standing
             break
@@ -249,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     if "lie_belly" in wanted:
         r = report["lie_belly"] = eval_lie_belly(rig)
-        rows.append(("lie_belly from standing", f"lying (z<={LIE_MAX_HEIGHT}, gz<-0.9, still) "
+        rows.append(("lie_belly from standing",
+                     f"lying (z<={LIE_MAX_HEIGHT}, gz<{fall.LEVEL_GRAVITY_Z}, still) "
                      f"2 s by step {LIE_MAX_STEPS}",
                      f"lying from step {r['lying_from_step']}, stable to "
                      f"{r['stable_until_step']}; z {r['final_trunk_z']:.3f} m", r["passed"]))

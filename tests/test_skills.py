@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from helpers import FakePolicy
@@ -387,3 +388,18 @@ def test_policy_skill_runs_a_real_exported_torchscript_policy(tmp_path):
     skill.activate(tilted_state())
     cmd = skill.step(tilted_state())
     np.testing.assert_allclose(cmd.q, robot.HOME_POSE + 0.5 * math.tanh(0.2), atol=1e-6)
+
+
+def test_the_posture_words_hold_where_their_names_say():
+    core = PhysicsCore("flat")
+    home = core.reset("home")
+    assert fall.is_standing(home) and fall.is_upright(home) and fall.is_level(home)
+    belly = core.reset("belly")
+    assert fall.is_level(belly) and not fall.is_standing(belly) and not fall.is_fallen(belly)
+    core.reset("home")
+    core.data.qpos[3:7] = (0.0, 1.0, 0.0, 0.0)  # rolled over: gravity along the body's +z
+    mujoco.mj_forward(core.model, core.data)
+    on_back = core.state()
+    assert fall.is_fallen(on_back) and not fall.is_level(on_back)
+    # Strictest to loosest: every upright trunk is level, every level one is not fallen.
+    assert fall.UPRIGHT_GRAVITY_Z < fall.LEVEL_GRAVITY_Z < fall.FALLEN_GRAVITY_Z

@@ -24,8 +24,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import Mode, RobotState, SkillId
+from petcat_msgs_py.types import Mode, SkillId
 from petcat_sim.physics_shift import PhysicsShift
+from petcat_skills import fall
 from petcat_skills.crouch import env as crouch_env
 from petcat_skills.crouch.env import CrouchEnv, eval_config
 
@@ -170,8 +171,6 @@ def summarize(results: list[EpisodeResult], cfg: EvalConfig) -> dict:
 
 
 # ---------------------------------------------------------------------- executor check
-STAND_HEIGHT = 0.25
-STAND_GRAVITY_Z = -0.95
 LIE_MAX_HEIGHT = 0.10
 PHASE_SECONDS = 3.0
 LIE_MAX_TICKS = 405
@@ -185,11 +184,6 @@ class PhaseResult:
     target_height: float | None
     passed: bool
     detail: dict
-
-
-def _standing(state: RobotState) -> bool:
-    return bool(state.base.position[2] >= STAND_HEIGHT
-                and state.projected_gravity[2] < STAND_GRAVITY_Z)
 
 
 def _crouch_phase(rig: SkillRig, phase: str, height_fn: Callable[[], float]) -> PhaseResult:
@@ -247,7 +241,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
 
     # stand
     skills = [rig.tick()[1] for _ in range(50)]
-    phases.append(PhaseResult("stand", "stay", None, _standing(rig.state) and
+    phases.append(PhaseResult("stand", "stay", None, fall.is_standing(rig.state) and
                               set(skills) == {"stay"},
                               {"final_z": float(rig.state.base.position[2])}))
     # crouch
@@ -273,7 +267,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
             break
     s = rig.state
     phases.append(PhaseResult("lie_belly", "lie_belly", None, bool(
-        s.base.position[2] <= LIE_MAX_HEIGHT and s.projected_gravity[2] < -0.9
+        s.base.position[2] <= LIE_MAX_HEIGHT and fall.is_level(s)
         and ex.active.name == "lie_belly" and ex.active.done),
         {"final_z": float(s.base.position[2]), "ticks": len(skills)}))
     # get_up
@@ -284,7 +278,7 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
     for _ in range(GET_UP_MAX_TICKS):
         active = rig.tick()[1]
         skills.append(active)
-        stood = stood or (active == "get_up" and _standing(rig.state))
+        stood = stood or (active == "get_up" and fall.is_standing(rig.state))
         if active != "get_up" and "get_up" in skills:
             break
     handed_back = bool(skills and skills[-1] == "crouch")
