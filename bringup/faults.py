@@ -19,7 +19,7 @@ import numpy as np
 
 from petcat_msgs_py import codec
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.types import MotorCommand, quat_to_matrix
+from petcat_msgs_py.types import DAMPING_SKILL, GET_UP_SKILL, MotorCommand, quat_to_matrix
 from petcat_skills.fall import FALLEN_GRAVITY_Z, LEVEL_GRAVITY_Z
 
 #: The nodes the fault injector kills, in turn.
@@ -46,7 +46,7 @@ STANDING_SKILLS = ("stay", "walk")
 #: What shows that a respawned node is up again.
 FIRST_OUTPUT = {"skills": "motor command", "brain": "mode or diagnostics", "sim": "/clock"}
 #: Skills that are not brain control.
-NOT_BRAIN_CONTROL = ("damping", "get_up")
+NOT_BRAIN_CONTROL = (DAMPING_SKILL, GET_UP_SKILL)
 
 
 # --------------------------------------------------------------------------- the schedule

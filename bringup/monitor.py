@@ -16,6 +16,7 @@ from petcat_brain.params import BrainParams
 from petcat_msgs_py import MOOD_LABELS, codec, qos, topics
 from petcat_msgs_py.diagnostics import StatusReport, parse_diagnostic_array
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.types import GET_UP_SKILL
 
 BARS = " ▁▂▃▄▅▆▇█"
 
@@ -113,7 +114,7 @@ class ModeLog:
             self.time_in[self.mode] += seconds
 
     def on_skill(self, skill: str) -> None:
-        if skill == "get_up" and self.skill != "get_up":
+        if skill == GET_UP_SKILL and self.skill != GET_UP_SKILL:
             self.falls += 1
         self.skill = skill
 

@@ -19,12 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from petcat_msgs_py import robot, topics
+from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
 from petcat_skills.fall import LEVEL_GRAVITY_Z
 
 #: Projected gravity z below this counts as upright (z = -1 is level).
 #: The recovery skill; each of its episodes is one fall.
-GET_UP = "get_up"
 
 
 @dataclass

@@ -57,6 +57,7 @@ from petcat_brain.installed import installed_skills
 from petcat_brain.mood import RewardWeights
 from petcat_brain.observation import OBS_DIM, ObservationInputs
 from petcat_msgs_py import manifest, robot
+from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import RobotState, SkillId
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
@@ -64,7 +65,6 @@ from petcat_skills import fall
 from petcat_skills.executor import SkillExecutorCore
 from petcat_skills.policy import LoadedPolicy, load_policy
 
-GET_UP = "get_up"
 #: The node advances its core (and publishes mode changes) on its 5 Hz mood timer.
 MOOD_TIMER_TICKS = 10
 #: Comfort, play and hold are sampled every this many ticks (10 Hz): a roll of the ball

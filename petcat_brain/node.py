@@ -51,12 +51,12 @@ from petcat_msgs_py.params import ConfigError
 from petcat_msgs_py.ros_main import run_node
 from petcat_msgs_py.ros_params import declare_parameters
 from petcat_msgs_py.ros_subscriptions import subscribe_checked
+from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import MOOD_LABELS, BaseSample, Mood, SkillId
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
 from petcat_skills.fall import FALLEN_GRAVITY_Z
 
 NODE_NAME = BrainParams.node_name
-GET_UP = "get_up"
 #: A play target not heard from for this long (node clock) is no longer seen.
 PLAY_TARGET_TIMEOUT_S = 1.0
 #: Odometry / IMU older than this (node clock) is not used: the brain waits for fresh data.

@@ -45,8 +45,13 @@ class SkillId(enum.IntEnum):
             ) from None
 
 
-#: Names published on /petcat/active_skill. ``damping`` is the executor's safe state.
-ACTIVE_SKILLS: tuple[str, ...] = ("walk", "crouch", "lie_belly", "stay", "get_up", "damping")
+#: The recovery the executor dispatches on a fall (never requested on /petcat/skill).
+GET_UP_SKILL = "get_up"
+#: The executor's safe state (no fresh robot state, or no skill yet).
+DAMPING_SKILL = "damping"
+#: Names published on /petcat/active_skill.
+ACTIVE_SKILLS: tuple[str, ...] = ("walk", "crouch", "lie_belly", "stay", GET_UP_SKILL,
+                                  DAMPING_SKILL)
 
 
 class Mode(str, enum.Enum):

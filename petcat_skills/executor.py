@@ -55,6 +55,7 @@ import numpy as np
 
 from petcat_msgs_py import manifest, robot
 from petcat_msgs_py.errors import ContractError, NonFiniteError
+from petcat_msgs_py.types import DAMPING_SKILL as DAMPING
 from petcat_msgs_py.types import Mode, MotorCommand, RobotState, SkillId, as_vector
 from petcat_skills import fall, keyframes
 from petcat_skills.params import DECISION_TIMEOUT, WALK_VELOCITY_SOURCES
@@ -80,7 +81,6 @@ STALE_STATE_TIMEOUT = robot.WATCHDOG_TIMEOUT
 #: Model file of each learned skill under models/.
 POLICY_FILES = {SkillId.WALK: "walk.pt", SkillId.CROUCH: "crouch.pt"}
 EstimatorLoader = Callable[[], VelocityEstimator]
-DAMPING = "damping"
 #: A walk still on its way to the goal gives way to stay after this many decision timeouts
 #: (``petcat_skills.params.DECISION_TIMEOUT``, the executor's decision_timeout parameter).
 WALK_TO_GOAL_FACTOR = 3.0

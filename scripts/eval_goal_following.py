@@ -42,7 +42,7 @@ from std_msgs.msg import String, UInt8  # noqa: E402
 from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
 from petcat_msgs_py import codec, manifest, qos, topics  # noqa: E402
-from petcat_msgs_py.types import Mode, SkillId, quat_to_matrix  # noqa: E402
+from petcat_msgs_py.types import GET_UP_SKILL, Mode, SkillId, quat_to_matrix  # noqa: E402
 from petcat_skills.fall import FALLEN_GRAVITY_Z  # noqa: E402
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE, WALK_SPEED  # noqa: E402
 
@@ -167,7 +167,8 @@ def trial(probe: Probe, mode: str, direction_deg: float, args: argparse.Namespac
         for mark in CRUISE:
             if mark not in crossed and distance() < mark:
                 crossed[mark] = probe.stamp
-        fell = fell or probe.gravity_z > FALLEN_GRAVITY_Z or "get_up" in probe.active[first_active:]
+        fell = (fell or probe.gravity_z > FALLEN_GRAVITY_Z
+                or GET_UP_SKILL in probe.active[first_active:])
         return distance() < args.tolerance or probe.stamp - t0 > limit
 
     probe.spin_until(watch, limit * 3 + 30.0, f"{mode} {direction_deg:+.0f} deg")

@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import SkillId
+from petcat_msgs_py.types import GET_UP_SKILL, SkillId
 from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift
 from petcat_skills import fall, keyframes
 from petcat_skills.cli import parse_dataclass_args
@@ -168,7 +168,7 @@ def eval_get_up_once(rig: SkillRig, rng: np.random.Generator) -> dict:
         driving = s.joints.effort * s.joints.velocity > 0
         peak_driven = max(peak_driven, float(np.max(ratio, where=driving, initial=0.0)))
         swings = max(swings, ex.get_up.righting_swings)
-        if handed_back_at is None and t > 0 and active != "get_up":
+        if handed_back_at is None and t > 0 and active != GET_UP_SKILL:
             handed_back_at = t + 1
         standing_run = standing_run + 1 if fall.is_standing(s) else 0
         if standing_run == STAND_HOLD_TICKS:

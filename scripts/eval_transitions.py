@@ -34,6 +34,7 @@ import numpy as np
 from tqdm import tqdm
 
 from petcat_msgs_py import robot
+from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import Mode, SkillId
 from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift
 from petcat_skills import fall
@@ -78,7 +79,6 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("lie_belly", SkillId.LIE_BELLY),
     Variant("stay", SkillId.STAY),
 )
-GET_UP = "get_up"
 BY_NAME = {v.name: v for v in VARIANTS}
 FROM_NAMES = (*BY_NAME, GET_UP)
 TO_NAMES = tuple(BY_NAME)
@@ -211,7 +211,7 @@ def run_trial(scene: str, pair_index: tuple[int, int], k: int, seed: int,
             _apply(ex, to, sign, rig.physics.time)
             _, active = rig.tick()
             out_of_range += _outside(rig)
-            if active != "get_up" and ex.stats.recoveries > 0:
+            if active != GET_UP and ex.stats.recoveries > 0:
                 handed_back = True
                 break
         fell_before = not handed_back  # get_up's own failure, reported apart

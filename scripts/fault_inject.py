@@ -43,6 +43,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bringup import faults  # noqa: E402
+from petcat_msgs_py.types import GET_UP_SKILL  # noqa: E402
 from petcat_skills.executor import DECISION_TIMEOUT, WALK_TO_GOAL_FACTOR  # noqa: E402
 
 #: Wall seconds a kill may take to be recovered from before it is recorded as not recovered.
@@ -367,7 +368,7 @@ def inject(run: GraphRun, kill: faults.Kill, wait_cap_wall: float = 60.0) -> fau
         if online_at is None and online():
             online_at = now
             rec.online_wall = now - killed_wall
-        if obs.active == "get_up" and obs.active_wall > killed_wall:
+        if obs.active == GET_UP_SKILL and obs.active_wall > killed_wall:
             rec.got_up = True
         if kill.node == "skills" and rec.damping_sim is None:
             report = obs.sim_report(killed_wall)

@@ -437,6 +437,9 @@ def window_metrics(before: dict, after: dict, probe: Probe,
                    wall: tuple[float, float]) -> dict[str, float]:
     """What the graph did between two sets of reports (counter deltas, sim seconds); ``wall``
     is the window in this process's monotonic time (for what the probe heard)."""
+    from petcat_msgs_py.types import GET_UP_SKILL
+    from petcat_skills.fall import FALLEN_GRAVITY_Z
+
     w0, w1 = wall
     def delta(node: str, key: str) -> float:
         return _value(after[node], key) - _value(before[node], key)
@@ -468,10 +471,11 @@ def window_metrics(before: dict, after: dict, probe: Probe,
         "brain_mode_changes": delta(brain, "mode_changes"),
         "brain_entity_updates": delta(brain, "entity_updates"),
         "sim_watchdog_trips": delta(sim, "watchdog_trips"),
-        "fallen_samples": float(sum(1 for t, z in probe.poses if t0 <= t <= t1 and z > -0.5)),
+        "fallen_samples": float(sum(1 for t, z in probe.poses
+                                    if t0 <= t <= t1 and z > FALLEN_GRAVITY_Z)),
         "mode_changes_seen": float(sum(1 for t, _ in probe.modes if w0 <= t <= w1)),
         "get_up_episodes": float(sum(1 for t, s in probe.skills if w0 <= t <= w1
-                                     and s == "get_up")),
+                                     and s == GET_UP_SKILL)),
     }
 
 

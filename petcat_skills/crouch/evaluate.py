@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import Mode, SkillId
+from petcat_msgs_py.types import GET_UP_SKILL, Mode, SkillId
 from petcat_sim.physics_shift import PhysicsShift
 from petcat_skills import fall
 from petcat_skills.crouch import env as crouch_env
@@ -278,11 +278,11 @@ def transition_check(models_dir: pathlib.Path, scene: str = "flat",
     for _ in range(GET_UP_MAX_TICKS):
         active = rig.tick()[1]
         skills.append(active)
-        stood = stood or (active == "get_up" and fall.is_standing(rig.state))
-        if active != "get_up" and "get_up" in skills:
+        stood = stood or (active == GET_UP_SKILL and fall.is_standing(rig.state))
+        if active != GET_UP_SKILL and GET_UP_SKILL in skills:
             break
     handed_back = bool(skills and skills[-1] == "crouch")
-    phases.append(PhaseResult("get_up", "get_up", None, bool("get_up" in skills and stood
+    phases.append(PhaseResult("get_up", "get_up", None, bool(GET_UP_SKILL in skills and stood
                                                             and handed_back),
                               {"ticks": len(skills), "stood": stood,
                                "handed_back_to": skills[-1] if skills else None}))

@@ -28,7 +28,7 @@ import enum
 
 import numpy as np
 
-from petcat_msgs_py.types import MotorCommand, RobotState
+from petcat_msgs_py.types import GET_UP_SKILL, MotorCommand, RobotState
 from petcat_skills import fall, keyframes
 from petcat_skills.skills.base import PoseRamp, Skill, SkillContext
 
@@ -60,7 +60,7 @@ def roll_side(gravity: np.ndarray, back_gravity_y: float) -> int:
 
 
 class GetUpSkill(Skill):
-    name = "get_up"
+    name = GET_UP_SKILL
 
     def __init__(self, frames: keyframes.GetUpKeyframes = keyframes.GET_UP) -> None:
         super().__init__()
