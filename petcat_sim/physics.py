@@ -111,11 +111,27 @@ class PhysicsCore:
 
     # ------------------------------------------------------------------ properties
     @property
+    def step_count(self) -> int:
+        """Physics steps since the model's time zero."""
+        return round(float(self.data.time) / self.model.opt.timestep)
+
+    @property
     def time(self) -> float:
         # MuJoCo adds the timestep to a float each step; after ~400 s of that sum a third of
         # the 20 ms tick stamps came out 1 ns off the grid. Whole steps times dt are exact.
-        dt = self.model.opt.timestep
-        return round(float(self.data.time) / dt) * dt
+        return self.step_count * self.model.opt.timestep
+
+    @property
+    def command_delay(self) -> float:
+        """Seconds between ``apply_command`` and the motors acting on it (whole steps)."""
+        return self.command_delay_steps * self.model.opt.timestep
+
+    @command_delay.setter
+    def command_delay(self, seconds: float) -> None:
+        if not np.isfinite(seconds) or seconds < 0:
+            raise ValueError(f"command delay must be a finite number of seconds >= 0, "
+                             f"got {seconds}")
+        self.command_delay_steps = int(round(seconds / self.model.opt.timestep))
 
     @property
     def has_ball(self) -> bool:
@@ -203,16 +219,13 @@ class PhysicsCore:
             self.watchdog.released_at = self.time
             self.watchdog.history.append((self.watchdog.engaged_at or 0.0, self.time))
         if self.command_delay_steps > 0:
-            self._in_flight.append((self._step_index() + self.command_delay_steps, cmd))
+            self._in_flight.append((self.step_count + self.command_delay_steps, cmd))
         else:
             self._write_command(cmd)
         self.commands_applied += 1
 
-    def _step_index(self) -> int:
-        return round(float(self.data.time) / self.model.opt.timestep)
-
     def _deliver_due_commands(self) -> None:
-        now = self._step_index()
+        now = self.step_count
         while self._in_flight and self._in_flight[0][0] <= now:
             self._write_command(self._in_flight.popleft()[1])
 

@@ -92,7 +92,7 @@ class ShiftedPhysics:
         strength = rng.uniform(*s.motor_strength, size=m.nu)
         damping = rng.uniform(*s.joint_damping, size=n)
         armature = rng.uniform(*s.armature, size=n)
-        latency_steps = int(round(rng.uniform(*s.latency) / robot.PHYSICS_DT))
+        latency = float(rng.uniform(*s.latency))
         m.geom_friction[:, 0] = friction
         m.actuator_gear[:, 0] = self._gear * strength
         m.dof_damping[:] = self._damping
@@ -100,13 +100,13 @@ class ShiftedPhysics:
         m.dof_armature[:] = self._armature
         m.dof_armature[self._dofs] *= armature
         mujoco.mj_setConst(m, self.core.data)
-        self.core.command_delay_steps = latency_steps
+        self.core.command_delay = latency
         return ShiftSample(
             friction=round(friction, 4),
             motor_strength=tuple(round(float(x), 4) for x in strength),
             joint_damping=tuple(round(float(x), 4) for x in damping),
             armature=tuple(round(float(x), 4) for x in armature),
-            latency_s=latency_steps * robot.PHYSICS_DT,
+            latency_s=self.core.command_delay,
         )
 
     def restore(self) -> None:

@@ -14,6 +14,8 @@ Stages (each resumable from its files in --run-dir; rerunning skips what is done
 
     python scripts/train_walk.py --teacher ../shared/reference/go1_joystick_teacher.onnx
     python scripts/train_walk.py --smoke          # seconds, for CI; never touches models/
+    python scripts/train_walk.py --init-from models/walk.pt --run-dir runs/walk_delay \
+        --stages calibrate,finetune,final,trim,export   # fine-tune an exported policy again
 
 The teacher (MuJoCo Playground's Go1 joystick policy, Apache-2.0) is used at training time
 only, by path; nothing of it is copied into the project.
@@ -77,8 +79,15 @@ class Args:
     """behaviour-cloning anchor weight in the fine-tune"""
     actor_lr: float = 1e-5
     """fine-tune learning rate of the gait network"""
+    finetune_command_delay: float = 0.020
+    """most command-to-motor delay (s) the fine-tune draws per episode, on top of the 0-1
+    control period of latency every stage has (0-40 ms in all)"""
+    init_from: str = ""
+    """an exported walk.pt to start from instead of distilling: calibrate measures its gait
+    network and the fine-tune starts from it (no teacher calibration, no DAgger)"""
     export: str = "models/walk.pt"
-    """where the policy goes (relative to the repository)"""
+    """where the policy goes (relative to the repository); outside models/ its manifest entry
+    is written beside it instead of into models/MANIFEST.json (a candidate to evaluate)"""
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -137,6 +146,17 @@ def with_map(policy: WalkPolicy, calibration: dict) -> WalkPolicy:
     return out.eval()
 
 
+def load_exported(path: pathlib.Path) -> WalkPolicy:
+    """The ``WalkPolicy`` inside an exported walk.pt (its map, trim and gait network)."""
+    state = torch.jit.load(str(path), map_location="cpu").state_dict()
+    config = cmap.CommandMapConfig()
+    tables = state["command_map.tables"].transpose(1, 2).numpy()
+    policy = WalkPolicy(cmap.CommandMap(tables, np.asarray(config.alpha_levels),
+                                        np.asarray(config.target_range), config))
+    policy.load_state_dict(state)
+    return policy.eval()
+
+
 def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneConfig,
                                  cmap.TrimConfig]:
     grid = cmap.SMOKE_GRID if args.smoke else cmap.CalibrationGrid()
@@ -145,9 +165,10 @@ def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneCon
     dagger = DaggerConfig(iterations=args.dagger_iterations,
                           steps_per_iteration=args.dagger_steps,
                           updates_per_iteration=args.dagger_updates, seed=args.seed, env=env)
+    finetune_env = dataclasses.replace(env, command_delay=(0.0, args.finetune_command_delay))
     finetune = FinetuneConfig(total_steps=args.finetune_steps, num_envs=args.finetune_envs,
                               bc_coef=args.bc_coef, actor_lr=args.actor_lr, seed=args.seed,
-                              env=env)
+                              env=finetune_env)
     if args.smoke:
         dagger = dataclasses.replace(dagger, iterations=2, steps_per_iteration=150,
                                      updates_per_iteration=20, batch_size=128,
@@ -208,6 +229,16 @@ def main(argv: list[str] | None = None) -> int:
     run.save()
     dagger_history: list[dict] = []
     finetune_history: list[dict] = []
+
+    if args.init_from and "calibrate" in stages and not run.done("calibrate"):
+        # the exported policy stands in for calibrate + distill + recalibrate
+        t0 = time.perf_counter()
+        student = load_exported(REPO / args.init_from)
+        calibration = cmap.calibrate(student.gait, grid, seed=args.seed)
+        run.path("calibration_student.json").write_text(json.dumps(calibration))
+        run.save_policy("student_calibrated.pt", with_map(student, calibration), calibration)
+        run.finish("calibrate", time.perf_counter() - t0, init_from=args.init_from)
+        print(f"calibrate {args.init_from}: {time.perf_counter() - t0:.0f} s", flush=True)
 
     if "calibrate" in stages and not run.done("calibrate"):
         t0 = time.perf_counter()
@@ -291,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
         final = next(n for n in ("student_trimmed.pt", "student_final.pt",
                                  "student_calibrated.pt") if run.path(n).exists())
         student, _ = run.load_policy(final)
-        path = run.path("walk.pt") if args.smoke else (REPO / args.export)
+        path = run.path("walk.pt") if args.smoke else (REPO / args.export).resolve()
         export_walk(student, path)
         latency = evaluate.inference_latency(load_policy_file(path).act,
                                              calls=200 if args.smoke else 5000)
@@ -321,8 +352,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.smoke:
             (run.dir / manifest.MANIFEST_NAME).unlink(missing_ok=True)
             record_walk(entry, models_dir=run.dir)
-        else:
-            record_walk(entry)
+        elif path.parent == manifest.MODELS_DIR.resolve():
+            record_walk(entry, name=path.name)
+        else:  # a candidate to evaluate first: its entry waits beside it
+            path.with_suffix(".manifest_entry.json").write_text(json.dumps(entry, indent=1))
         print(f"exported {path} ({np.round(latency['p99_ms'], 3)} ms p99)", flush=True)
     return 0
 

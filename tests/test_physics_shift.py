@@ -30,6 +30,31 @@ def test_a_delayed_command_reaches_the_motors_after_exactly_its_delay() -> None:
     assert core.command is not new  # a reset drops what was still in flight
 
 
+def test_the_command_delay_is_set_in_seconds_and_held_in_whole_steps() -> None:
+    core = PhysicsCore("flat")
+    core.command_delay = 0.0121
+    assert core.command_delay_steps == round(0.0121 / robot.PHYSICS_DT)
+    assert core.command_delay == pytest.approx(core.command_delay_steps * robot.PHYSICS_DT)
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="command delay"):
+            core.command_delay = bad
+
+
+def test_the_walk_fine_tune_draws_a_delay_per_episode_and_evaluations_draw_none() -> None:
+    from petcat_skills.walk.env import WalkEnv, WalkEnvConfig, eval_config
+
+    env = WalkEnv(WalkEnvConfig(command_delay=(0.0, 0.020)), seed=3)
+    delays = set()
+    for episode in range(6):
+        env.reset(seed=episode)
+        delays.add(env.core.command_delay_steps)
+        assert 0 <= env.core.command_delay <= 0.020 + 1e-9
+    assert len(delays) > 1
+    evaluation = WalkEnv(eval_config(), seed=3)
+    evaluation.reset(seed=0)
+    assert evaluation.core.command_delay_steps == 0
+
+
 def test_a_stronger_motor_scales_the_torque_not_the_pd_target() -> None:
     torques = {}
     for strength in (0.85, 1.0, 1.15):

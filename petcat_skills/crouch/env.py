@@ -306,7 +306,7 @@ class CrouchEnv(gym.Env):
         self.randomization = self.randomizer.sample(rng, self.core.data)
         low, high = cfg.command_delay
         delay = rng.uniform(low, high) if high > low else low  # no draw: evaluations keep seeds
-        self.core.command_delay_steps = int(round(delay / robot.PHYSICS_DT))
+        self.core.command_delay = delay
         self.shift_sample = self.shift.sample(rng) if self.shift else None
         self.latency = int(rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
         self._start(options)

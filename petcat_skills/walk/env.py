@@ -165,6 +165,10 @@ class WalkEnvConfig:
     commands: CommandConfig = field(default_factory=CommandConfig)
     #: physics steps (of 5 per control period) the previous action keeps running
     latency_steps: tuple[int, int] = (0, robot.SUBSTEPS)
+    #: seconds of command-to-motor delay in the physics core on top of the latency, drawn
+    #: per episode (DDS and motor driver; the expert's labels do not see it, so distillation
+    #: keeps it at 0 and the fine-tune draws it)
+    command_delay: tuple[float, float] = (0.0, 0.0)
     noise: SensorNoise = field(default_factory=SensorNoise)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     push: PushConfig = field(default_factory=PushConfig)
@@ -230,6 +234,8 @@ class WalkEnv(gym.Env):
             self.velocity_estimator.reset()
         cfg = self.config
         self.randomization = self.randomizer.sample(self.rng, self.core.data)
+        low, high = cfg.command_delay
+        self.core.command_delay = self.rng.uniform(low, high) if high > low else low
         self.shift_sample = self.shift.sample(self.rng) if self.shift else None
         self.latency = int(self.rng.integers(cfg.latency_steps[0], cfg.latency_steps[1] + 1))
         self.state = self.core.reset(yaw=float(self.rng.uniform(-np.pi, np.pi)))

@@ -210,7 +210,7 @@ class Finetuner:
         self.updates += 1
         out = {k: v / count for k, v in stats.items()}
         out["warmup"] = float(warmup)
-        out["std"] = float(self.model.log_std.exp().mean())
+        out["std"] = float(self.model.log_std.exp().mean().detach())
         return out
 
     def run_update(self) -> dict:
