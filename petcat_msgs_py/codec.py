@@ -367,19 +367,18 @@ def decode_point(msg: object, what: str = "goal") -> tuple[float, np.ndarray]:
     return _checked_stamp(header, what), xyz
 
 
-# Manual velocity override limits (the walk policy's command range).
-MAX_CMD_VEL = np.array([1.5, 1.0, 1.5])
 
 
 def decode_twist(msg: object) -> np.ndarray:
-    """Twist -> (vx, vy, wz); rejects non-finite values and speeds beyond MAX_CMD_VEL."""
+    """Twist -> (vx, vy, wz); rejects non-finite values and speeds beyond robot.MAX_CMD_VEL."""
     try:
         v = np.array([msg.linear.x, msg.linear.y, msg.angular.z], dtype=np.float64)
     except (AttributeError, TypeError, ValueError):
         raise ContractError("cmd_vel: not a geometry_msgs/Twist") from None
     v = as_vector(v, 3, "cmd_vel")
-    if np.any(np.abs(v) > MAX_CMD_VEL):
-        raise RangeError(f"cmd_vel (vx, vy, wz) = {v.tolist()} exceeds {MAX_CMD_VEL.tolist()}")
+    if np.any(np.abs(v) > robot.MAX_CMD_VEL):
+        raise RangeError(f"cmd_vel (vx, vy, wz) = {v.tolist()} exceeds "
+                         f"{robot.MAX_CMD_VEL.tolist()}")
     return v
 
 

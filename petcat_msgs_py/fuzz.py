@@ -436,7 +436,7 @@ def _twist_value(value_fn: Callable[[np.random.Generator], float]) -> Mutator:
 
 def _twist_fast(rng, msg):
     i = int(rng.integers(3))
-    v = float(codec.MAX_CMD_VEL[i]) * float(rng.uniform(1.01, 100.0)) * float(rng.choice((-1, 1)))
+    v = float(robot.MAX_CMD_VEL[i]) * float(rng.uniform(1.01, 100.0)) * float(rng.choice((-1, 1)))
     if i == 0:
         msg.linear.x = v
     elif i == 1:

@@ -96,3 +96,6 @@ def stiff_targets_outside_enforce_range(q: np.ndarray, kp: np.ndarray) -> np.nda
 def leg_joint_index(leg: str, kind: str) -> int:
     """Index of one joint in JOINT_NAMES, e.g. leg_joint_index("RL", "calf") == 11."""
     return JOINT_NAMES.index(f"{leg}_{kind}_joint")
+
+#: /cmd_vel limits |vx, vy, wz| (m/s, m/s, rad/s): the walk policy's command range.
+MAX_CMD_VEL = np.array([1.5, 1.0, 1.5])

@@ -207,13 +207,23 @@ class SkillExecutorCore:
         self._note_request()
         if skill != SkillId.HOLD:
             self.requested = skill
-        if (skill in (SkillId.STAY, SkillId.WALK) and self.state is not None
-                and not self._lowered_by_skill and self.active is not self.get_up
-                and is_folded(self.state)):
-            # Folded legs that no skill here chose: the robot collapsed under damping.
-            self.stats.collapse_get_ups += 1
-            self._force_get_up = True
+        if skill in (SkillId.STAY, SkillId.WALK):
+            self.get_up_if_collapsed()
         return skill
+
+    def get_up_if_collapsed(self, tilted_counts: bool = False) -> bool:
+        """Run ``get_up`` first if the legs are folded under the trunk (with
+        ``tilted_counts``, or the trunk is not upright) where no skill here put them: the
+        robot's watchdog damped it while no executor ran or the state was stale. True if
+        so (counted as ``collapse_get_ups``)."""
+        state = self.state
+        if state is None or self._lowered_by_skill or self.active is self.get_up:
+            return False
+        if not (is_folded(state) or (tilted_counts and not fall.is_upright(state))):
+            return False
+        self.stats.collapse_get_ups += 1
+        self._force_get_up = True
+        return True
 
     def _note_request(self) -> None:
         self._requested_at = None if self.state is None else self.state.stamp

@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     from std_msgs.msg import Float64MultiArray, String
 
     from petcat_msgs_py import codec, qos, topics
-    from petcat_skills.node import peek_stamp_ns
+    from petcat_skills.runner import peek_stamp_ns
 
     domain = measure.use_private_ros_domain(20, 70)
     cmd = [sys.executable, str(REPO / "bringup" / "run_all.py"), "--clock", args.clock,

@@ -7,7 +7,7 @@ Starts ``python -m petcat_sim`` (realtime, 250 Hz state) and ``python -m petcat_
 /joint_states and /petcat/motor_command with DDS message info (SingleThreadedExecutor: the
 EventsExecutor cannot hand out message info). Which state a command answers is known
 without any help from the executor: it ticks on the states stamped at whole multiples of
-20 ms (``petcat_skills.node.TickGrid``), so each command is matched to the newest such
+20 ms (``petcat_skills.runner.TickGrid``), so each command is matched to the newest such
 state published before it. Reported, p50 / p99 / max in ms:
 
 * **state published -> command published**: sim's DDS source timestamp of /joint_states to
@@ -95,7 +95,8 @@ def run(args: Args) -> dict[str, object]:
 
     from petcat_msgs_py import qos, topics
     from petcat_msgs_py.diagnostics import parse_diagnostic_array
-    from petcat_skills.node import NODE_NAME, peek_stamp_ns
+    from petcat_skills.node import NODE_NAME
+    from petcat_skills.runner import peek_stamp_ns
 
     domain = measure.use_private_ros_domain(30, 30)
     sim = subprocess.Popen(

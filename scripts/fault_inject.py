@@ -122,7 +122,7 @@ class Observer:
 
     # ------------------------------------------------------------------ callbacks
     def _on_clock(self, data: bytes) -> None:
-        from petcat_skills.node import peek_stamp_ns
+        from petcat_skills.runner import peek_stamp_ns
 
         ns = peek_stamp_ns(data)
         if ns is None:

@@ -38,15 +38,14 @@ from petcat_msgs_py import codec, manifest, qos, robot, topics  # noqa: E402
 from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
 from petcat_msgs_py.types import Mode, SkillId  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
-from petcat_skills.node import (  # noqa: E402
-    NODE_NAME,
-    STATE_TYPES,
-    SkillExecutorNode,
+from petcat_skills.node import NODE_NAME, STATE_MESSAGES, SkillExecutorNode  # noqa: E402
+from petcat_skills.params import ConfigError, ExecutorConfig  # noqa: E402
+from petcat_skills.runner import (  # noqa: E402
+    STATE_TOPICS,
     StateAssembler,
     TickGrid,
     peek_stamp_ns,
 )
-from petcat_skills.params import ConfigError, ExecutorConfig  # noqa: E402
 from petcat_skills.skills.policy_skill import WALK_SPEED  # noqa: E402
 
 MS = 1_000_000  # ns
@@ -72,7 +71,7 @@ def test_peek_stamp_reads_the_header_of_serialized_state_messages(standing_state
 
 def test_assembler_makes_one_state_per_instant_and_handles_republish_and_reordering():
     a = StateAssembler()
-    j, i, o = STATE_TYPES
+    j, i, o = STATE_TOPICS
     assert not a.add(j, 10, b"j10") and not a.add(i, 10, b"i10")
     assert a.add(o, 10, b"o10") and a.raw == {j: b"j10", i: b"i10", o: b"o10"}
     # The lockstep sim republishes the same instant: that is another state.
@@ -274,7 +273,7 @@ class TestLockstep:
                                                                      make_graph):
         g = make_graph(lockstep_sim)
         g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
-        assert g.node.clock_mode == "lockstep"  # auto-detected from the republished state
+        assert g.node.runner.clock_mode == "lockstep"  # auto-detected from the republished state
         g.wait_connected()
         g.spin_ticks(20)
         g.request(SkillId.LIE_BELLY)
@@ -294,7 +293,7 @@ class TestLockstep:
         assert np.abs(g.node.core.state.joints.position - lying).max() < 0.05
         assert g.active == ["stay", "lie_belly", "stay"]
         # Lockstep: one command per robot state, each advancing the sim one period.
-        stats, counts = g.node.core.stats, g.node.counts
+        stats, counts = g.node.core.stats, g.node.runner.counts
         assert counts["commands_published"] == stats.ticks == counts["states_decoded"]
 
         late: list[str] = []
@@ -396,7 +395,7 @@ class TestLockstep:
 
         stay.step = broken_step
         try:
-            g.spin_until(lambda: g.node.counts["tick_errors"] >= 3, 10.0, "failing ticks")
+            g.spin_until(lambda: g.node.runner.counts["tick_errors"] >= 3, 10.0, "failing ticks")
             n = len(g.commands)
             g.spin_until(lambda: len(g.commands) >= n + 3, 10.0, "commands while failing")
             assert all(np.all(c.kp == 0) and np.all(c.kd > 0) for _, c in g.commands[n:])
@@ -452,17 +451,17 @@ class TestRealtime:
         assert g.node.core.decision_timeout == 5.0  # the parameter reaches the core
         g.record_commands()
         g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
-        assert g.node.clock_mode == "realtime"  # auto-detected: the state advances alone
+        assert g.node.runner.clock_mode == "realtime"  # auto-detected: the state advances alone
 
         # 50 Hz of robot-state time, one tick per 20 ms state (the sim publishes at 250 Hz).
-        ticks0, rounds0 = g.node.core.stats.ticks, g.node.counts["states_decoded"]
+        ticks0, rounds0 = g.node.core.stats.ticks, g.node.runner.counts["states_decoded"]
         stamp0 = g.node.core.state.stamp
         g.spin_ticks(100)
         ticks = g.node.core.stats.ticks - ticks0
         elapsed = g.node.core.state.stamp - stamp0
         assert ticks / elapsed == pytest.approx(50.0, rel=0.03)
-        assert g.node.counts["states_decoded"] - rounds0 == ticks  # only ticked states
-        assert g.node.state_age() < 0.05
+        assert g.node.runner.counts["states_decoded"] - rounds0 == ticks  # only ticked states
+        assert g.node.runner.state_age() < 0.05
 
         report = g.next_report()
         assert report.level == Level.OK and report.values["clock_mode_active"] == "realtime"
@@ -473,7 +472,7 @@ class TestRealtime:
         realtime_sim.proc.send_signal(signal.SIGSTOP)
         try:
             g.spin_until(lambda: g.active[-1] == "damping", 5.0, "active skill damping")
-            assert g.node.state_age() >= g.node.config.stale_timeout
+            assert g.node.runner.state_age() >= g.node.config.stale_timeout
             n = len(g.commands)  # the first damping command went out before the skill name
             report = g.next_report()
             g.spin_until(lambda: len(g.commands) >= n + 5, 5.0, "damping commands")
@@ -486,7 +485,7 @@ class TestRealtime:
         finally:
             realtime_sim.proc.send_signal(signal.SIGCONT)
         g.spin_until(lambda: g.active[-1] == "stay", 10.0, "stay after the state returns")
-        assert g.node.counts["stale_episodes"] == 1
+        assert g.node.runner.counts["stale_episodes"] == 1
         report = g.next_report()
         assert report.level == Level.OK and report.values["stale_state"] == "false"
 
@@ -496,7 +495,7 @@ class TestRealtime:
         g.spin_until(lambda: g.active[-1:] == ["stay"], 30.0, "active skill stay")
         g.wait_connected()
         pub_state = {t: g.probe.create_publisher(m, t, qos.SENSOR)
-                     for t, m in STATE_TYPES.items()}
+                     for t, (m, _) in STATE_MESSAGES.items()}
         g.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pub_state.values()),
                      10.0, "the executor's state subscriptions")
 
@@ -510,13 +509,13 @@ class TestRealtime:
         g.pub_mode.publish(String(data="SLEEPING"))
 
         # Malformed robot state: whole instants (far from the sim's time), so they are decoded.
-        rejected = g.node.rejections
+        rejected = g.node.runner.rejections
         cases = [("joint_names", topics.JOINT_STATES, "joint_names"),
                  ("non_unit_quaternion", topics.IMU, "out_of_range"),
                  ("wrong_frame", topics.ODOM, "wrong_frame")]
         for i, (what, topic, reason) in enumerate(cases):
             for attempt in range(20):  # best effort: a message may be lost
-                for t, msg in zip(STATE_TYPES, _bad_state(standing_state, 1000.0 + i +
+                for t, msg in zip(STATE_TOPICS, _bad_state(standing_state, 1000.0 + i +
                                                           attempt * 0.01, what), strict=True):
                     pub_state[t].publish(msg)
                 try:
