@@ -3,8 +3,10 @@
 Everything the brain node does at a decision happens here, through the same objects:
 
 - a ``BrainCore`` holds mood, attractor, soft mask and goals (``observe`` then ``apply``, the
-  split of the node's ``decide``), advanced at the node's mood-timer rate (5 Hz) between
-  decisions, and mode changes reach the executor as /petcat/mode would;
+  split of the node's ``decide``), inside the node's own ``BrainRunner`` (when a decision
+  may be taken, time in skill, mode-change stops), advanced at the node's mood-timer rate
+  (5 Hz) between decisions; what the runner sends reaches the in-process executor as the
+  node's topics would;
 - the time to the next decision is ``BrainCore.next_period()``: T ~ U(1.5, 4.0) s, the
   node's one-shot timer, fired on the first 20 ms control tick at or after it;
 - ``PhysicsCore("living_room")`` + ``SkillExecutorCore`` run in-process, one 20 ms tick at a
@@ -36,6 +38,7 @@ observation), the ICM learning online from the env's own transitions (``icm_lear
 
 from __future__ import annotations
 
+import logging
 import pathlib
 from collections import Counter, deque
 from dataclasses import dataclass, field, replace
@@ -55,10 +58,10 @@ from petcat_brain.decision import (
 from petcat_brain.geometry import distance_to_footprint
 from petcat_brain.installed import installed_skills
 from petcat_brain.mood import RewardWeights
-from petcat_brain.observation import OBS_DIM, ObservationInputs
+from petcat_brain.observation import OBS_DIM
+from petcat_brain.runner import WAIT_GET_UP, BrainRunner
 from petcat_msgs_py import manifest, robot
-from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
-from petcat_msgs_py.types import RobotState, SkillId
+from petcat_msgs_py.types import Mode, RobotState, SkillId
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
 from petcat_skills import fall
@@ -77,6 +80,7 @@ SPAWN_CLEARANCE = 0.5
 #: Ball at rest below this speed (m/s): only a resting ball is rolled.
 BALL_REST_SPEED = 0.05
 _TIME_EPS = 1e-9
+_log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------- config
@@ -146,6 +150,23 @@ class RolloutLog:
 # --------------------------------------------------------------------------- env
 
 
+class _ExecutorSink:
+    """What the brain node publishes, handed to the env's in-process executor."""
+
+    def __init__(self, env: BrainEnv) -> None:
+        self.env = env
+
+    def send_decision(self, decision: Decision) -> None:
+        self.env.executor.set_goal(decision.goal[:2])
+        self.env.executor.request_skill(decision.skill)
+
+    def send_skill(self, skill: SkillId) -> None:
+        self.env.executor.request_skill(skill)
+
+    def send_mode(self, mode: Mode) -> None:
+        self.env.executor.set_mode(mode)
+
+
 class BrainEnv(gym.Env):
     """Discrete(5) skills over the 15-dim brain observation; see the module docstring."""
 
@@ -206,9 +227,8 @@ class BrainEnv(gym.Env):
             ball_xy = self._free_spot(xy)
             self.physics.place_ball(np.array([*ball_xy, BALL_RADIUS]))
         self.executor = SkillExecutorCore(cfg.models_dir, policy_loader=self._load_policy)
+        self.runner = BrainRunner(self.core, _ExecutorSink(self), _log)
         self.log = RolloutLog()
-        self._active = ""
-        self._skill_since = 0.0
         self._ticks = 0
         self._decisions = 0
         self._start_time = self.physics.time
@@ -216,8 +236,8 @@ class BrainEnv(gym.Env):
         self.warnings: list[str] = []
         self._episode_sums: Counter = Counter()
 
-        self._advance_brain(self.physics.time)  # starts the core: initial mode now
         self._now = self.physics.time
+        self.runner.start(self._now, clock_valid=True)  # the initial mode, now
         self._run_periods(StepTerms())  # the node's first decision comes one period in
         obs = self._observe()
         return obs, {"mode": self._mode_name(), "episode_seed": ep,
@@ -232,7 +252,7 @@ class BrainEnv(gym.Env):
         decision = self.core.apply(int(proposed), self._inputs, now, observation=obs_before)
         outcome = "not_installed" if decision.not_installed else decision.outcome.value
         self.outcomes[outcome] += 1
-        self._dispatch(decision)
+        self.runner.dispatch(decision)
         self._decisions += 1
         if self.config.record:
             self.log.decisions.append({
@@ -253,7 +273,7 @@ class BrainEnv(gym.Env):
         info = {
             "mode": self._mode_name(), "skill": decision.skill.skill_name,
             "proposed": proposed.skill_name, "outcome": outcome,
-            "active_skill": self._active, "sim_time": self.physics.time,
+            "active_skill": self.runner.active_skill, "sim_time": self.physics.time,
             "period": self._now - now,
             "terms": {"curiosity": curiosity, "comfort": comfort, "play": play, "hold": hold},
             "weights": {"curiosity": weights.curiosity, "comfort": weights.comfort,
@@ -270,11 +290,6 @@ class BrainEnv(gym.Env):
         return obs, float(reward), False, bool(truncated), info
 
     # ------------------------------------------------------------------ pieces
-    def _dispatch(self, decision: Decision) -> None:
-        """What the node publishes at a decision, handed to the executor: goal, then skill."""
-        self.executor.set_goal(decision.goal[:2])
-        self.executor.request_skill(decision.skill)
-
     def _run_periods(self, terms: StepTerms) -> None:
         """Run to the next decision: one period, plus fresh ones while get_up is active."""
         waited_from = self.physics.time
@@ -286,8 +301,9 @@ class BrainEnv(gym.Env):
             while self.physics.time < target - _TIME_EPS:
                 self._tick(terms)
             self._now = self.physics.time
-            self._advance_brain(self._now)
-            if not self._getting_up() or self._out_of_time():
+            self.runner.advance(self._now)
+            self._report_state(self._now)
+            if self.runner.waiting(self._now) != WAIT_GET_UP or self._out_of_time():
                 return
             self.log.skipped_for_get_up += 1
             self._waited_for_get_up = True
@@ -302,8 +318,8 @@ class BrainEnv(gym.Env):
         out = ex.tick(now)
         if out.warnings:
             self.warnings.extend(out.warnings)
-        if out.active_skill != self._active:
-            self._active, self._skill_since = out.active_skill, now
+        if out.active_skill != self.runner.active_skill:
+            self.runner.on_active_skill(out.active_skill, now)
             if self.config.record:
                 self.log.skill_switches.append((now, out.active_skill))
         self.state = ph.step_control(out.command)
@@ -312,7 +328,7 @@ class BrainEnv(gym.Env):
         if self._ticks % REWARD_SAMPLE_TICKS == 0:
             terms.add(*self._tick_terms(self.state))
         if self._ticks % MOOD_TIMER_TICKS == 0:
-            self._advance_brain(ph.time)
+            self.runner.advance(ph.time)
 
     def _tick_terms(self, state: RobotState) -> tuple[float, float, float]:
         ball, ball_v = self.physics.ball_position(), self.physics.ball_velocity()
@@ -342,26 +358,19 @@ class BrainEnv(gym.Env):
         if cfg.record:
             self.log.ball_rolls.append(self.physics.time)
 
-    def _advance_brain(self, now: float) -> None:
-        """The core to ``now``; mode changes go to the executor (as /petcat/mode does)."""
-        self.core.advance(now)
-        if self.core.mode is not None and self.executor is not None \
-                and self.executor.mode != self.core.mode:
-            self.executor.set_mode(self.core.mode)
-            stop = self.core.stop_blocked()
-            if stop is not None:
-                self.executor.request_skill(stop)
+    def _report_state(self, now: float) -> None:
+        """What the node hears on /odom, /imu/data and /petcat/play_target (the sim
+        publishes the ball at 20 Hz, so it is always seen)."""
+        self.runner.on_base(self.state.base, now)
+        self.runner.on_fallen(fall.is_fallen(self.state), now)
+        if self.physics.has_ball:
+            self.runner.on_play_target(self.physics.ball_position(), now)
 
     def _observe(self) -> np.ndarray:
-        ball = self.physics.ball_position() if self.physics.has_ball else None
-        self._inputs = ObservationInputs(base=self.state.base,
-                                         time_in_skill=max(0.0, self._now - self._skill_since),
-                                         play_target=ball)
+        self._report_state(self._now)
+        self._inputs = self.runner.inputs(self._now)
         self._obs = self.core.observe(self._inputs, self._now)
         return self._obs
-
-    def _getting_up(self) -> bool:
-        return self.executor.active_name == GET_UP or fall.is_fallen(self.state)
 
     def _out_of_time(self) -> bool:
         cfg = self.config

@@ -39,6 +39,7 @@ import numpy as np
 from petcat_msgs_py import topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.log import Log, Throttle
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore
 from petcat_skills.params import NOMINAL_RATE_HZ, ExecutorConfig
@@ -82,12 +83,6 @@ class StateDecoder(Protocol):
 
     def decode(self, topic: str, data: bytes) -> object:
         """The ``JointsState`` / ``ImuState`` / ``BaseState`` one message carries."""
-
-
-class Log(Protocol):
-    def info(self, message: str) -> None: ...
-    def warning(self, message: str) -> None: ...
-    def error(self, message: str) -> None: ...
 
 
 def peek_stamp_ns(data: bytes) -> int | None:
@@ -228,7 +223,7 @@ class ExecutorRunner:
         self._message_at = -math.inf  # steady time of the last robot state message
         self._stale = False
         self._stale_logged_at = -math.inf
-        self._warned_at: dict[str, float] = {}
+        self._throttle = Throttle(WARNING_PERIOD)
         self._tick_errors_reported = 0
 
     def startup_lines(self) -> list[tuple[str, str]]:
@@ -439,9 +434,7 @@ class ExecutorRunner:
                 self.log.error(f"{self.stale_reason(now)}; sending damping")
 
     def _warn_throttled(self, kind: str, line: str, level: str = "warning") -> None:
-        now = self._clock()
-        if now - self._warned_at.get(kind, -math.inf) >= WARNING_PERIOD:
-            self._warned_at[kind] = now
+        if self._throttle(kind, self._clock()):
             getattr(self.log, level)(line)
 
     # ------------------------------------------------------------------ requests

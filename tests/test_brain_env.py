@@ -112,7 +112,8 @@ def test_observation_is_the_node_observation_of_the_physics_state(tmp_path):
     obs, _ = env.reset(seed=1)
     for action in (3, 0, 4):
         state, ball = env.physics.state(), env.physics.ball_position()
-        inputs = ObservationInputs(base=state.base, time_in_skill=env._now - env._skill_since,
+        inputs = ObservationInputs(base=state.base,
+                                   time_in_skill=env.runner.time_in_skill(env._now),
                                    play_target=ball)
         expected = build_brain_observation(env.core.mood.values, inputs)
         assert np.array_equal(obs, expected)

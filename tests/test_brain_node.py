@@ -144,12 +144,12 @@ def test_200_decision_periods_are_uniform_on_1_5_to_4_s_in_sim_time(make_harness
     h.spin_until(lambda: brain._odom_raw is not None, 5.0, "the brain to hear /odom",
                  tick=lambda: h.pub_odom.publish(odom_message()))
     # sim time stands still meanwhile: no decision slot is skipped for loading
-    h.spin_until(lambda: not brain._models_loading(), 60.0, "the policy and skill models")
+    h.spin_until(lambda: not brain.runner.models_loading(), 60.0, "the policy and skill models")
     needed = 201
     deadline = time.monotonic() + 120.0
     step = 0
-    while len(brain.decision_times) < needed:
-        assert time.monotonic() < deadline, f"only {len(brain.decision_times)} decisions"
+    while len(brain.runner.decision_times) < needed:
+        assert time.monotonic() < deadline, f"only {len(brain.runner.decision_times)} decisions"
         sim_time[0] += CLOCK_STEP
         step += 1
         if step % 5 == 0:  # odometry at 2 Hz of sim time keeps the brain's state fresh
@@ -160,26 +160,26 @@ def test_200_decision_periods_are_uniform_on_1_5_to_4_s_in_sim_time(make_harness
     h.spin_until(lambda: len(h.skills) >= needed and len(h.goals) >= needed, 5.0,
                  "the skill and goal messages")
 
-    periods = np.array(brain.decision_periods)[1:needed]
+    periods = np.array(brain.runner.decision_periods)[1:needed]
     assert len(periods) == 200
     assert periods.min() >= PERIOD_LOW_S and periods.max() <= PERIOD_HIGH_S
     ks = stats.kstest(periods, "uniform", args=(PERIOD_LOW_S, PERIOD_HIGH_S - PERIOD_LOW_S))
     assert ks.pvalue > 0.01, ks
     # the timer honours each sampled period on the node clock (to one clock step)
-    intervals = np.diff(np.array(brain.decision_times)[:needed])
+    intervals = np.diff(np.array(brain.runner.decision_times)[:needed])
     assert np.all(intervals >= periods - 1e-6)
     assert np.all(intervals <= periods + CLOCK_STEP + 1e-6)
     assert intervals.min() >= PERIOD_LOW_S and intervals.max() <= PERIOD_HIGH_S + CLOCK_STEP
-    assert brain.counts["decisions"] == len(brain.decision_times)
+    assert brain.runner.counts["decisions"] == len(brain.runner.decision_times)
     assert len(h.goals) >= needed and all(np.all(np.abs(g[:2]) < 3.0) for g in h.goals)
 
 
 def test_fixed_decision_period(make_harness):
     h = make_harness(decision_period="0.3")
     tick = odom_ticker(h)
-    h.spin_until(lambda: len(h.brain.decision_times) >= 6, 10.0, "6 decisions", tick=tick)
-    assert set(list(h.brain.decision_periods)[:6]) == {0.3}
-    intervals = np.diff(list(h.brain.decision_times))
+    h.spin_until(lambda: len(h.brain.runner.decision_times) >= 6, 10.0, "6 decisions", tick=tick)
+    assert set(list(h.brain.runner.decision_periods)[:6]) == {0.3}
+    intervals = np.diff(list(h.brain.runner.decision_times))
     assert np.all(intervals > 0.29) and np.median(intervals) < 0.4
 
 
@@ -214,9 +214,9 @@ def test_forced_mode_works_and_a_bad_value_is_rejected(make_harness):
     result = set_param("forced_mode", "PLAYING")
     assert result.successful, result.reason
     h.spin_until(lambda: h.modes and h.modes[-1] == "PLAYING", 5.0, "mode PLAYING")
-    n = h.brain.counts["decisions"]
-    h.spin_until(lambda: h.brain.counts["decisions"] >= n + 5, 10.0, "decisions", tick=tick)
-    assert h.brain.last_decision.mode is Mode.PLAYING
+    n = h.brain.runner.counts["decisions"]
+    h.spin_until(lambda: h.brain.runner.counts["decisions"] >= n + 5, 10.0, "decisions", tick=tick)
+    assert h.brain.runner.last_decision.mode is Mode.PLAYING
 
     bad = set_param("forced_mode", "SLEEPY")
     assert not bad.successful
@@ -239,14 +239,15 @@ def test_no_decision_is_published_while_get_up_is_active(make_harness):
     h.spin_until(lambda: len(h.skills) >= 3, 10.0, "decisions while standing", tick=tick)
 
     h.pub_active.publish(String(data="get_up"))
-    h.spin_until(lambda: h.brain._active_skill == "get_up", 5.0, "get_up to arrive", tick=tick)
+    h.spin_until(lambda: h.brain.runner.active_skill == "get_up", 5.0, "get_up to arrive",
+                 tick=tick)
     h.spin_for(0.1, tick=tick)  # drain decisions already in flight
-    published, received = h.brain.counts["decisions"], len(h.skills)
-    skipped = h.brain.counts["skipped_get_up"]
+    published, received = h.brain.runner.counts["decisions"], len(h.skills)
+    skipped = h.brain.runner.counts["skipped_get_up"]
     h.spin_for(1.2, tick=tick)
-    assert h.brain.counts["decisions"] == published
+    assert h.brain.runner.counts["decisions"] == published
     assert len(h.skills) == received
-    assert h.brain.counts["skipped_get_up"] >= skipped + 8  # the timer kept running
+    assert h.brain.runner.counts["skipped_get_up"] >= skipped + 8  # the timer kept running
 
     h.pub_active.publish(String(data="stay"))
     h.spin_until(lambda: len(h.skills) > received + 2, 5.0, "decisions to resume", tick=tick)
@@ -281,14 +282,14 @@ def test_decisions_wait_for_a_loading_policy_without_blocking_the_node(make_harn
     tick = odom_ticker(h)
     moods: list = []
     h.node.create_subscription(Float32MultiArray, topics.MOOD, moods.append, qos.DEFAULT)
-    h.spin_until(lambda: h.brain.counts["waiting_for_models"] >= 5 and len(moods) >= 3, 10.0,
+    h.spin_until(lambda: h.brain.runner.counts["waiting_for_models"] >= 5 and len(moods) >= 3, 10.0,
                  "decision slots skipped while loading, with mood still published", tick=tick)
-    assert h.brain.counts["decisions"] == 0 and h.skills == []
+    assert h.brain.runner.counts["decisions"] == 0 and h.skills == []
     level, message, values = h.brain.status()
     assert level is Level.OK and "loading" in message
     assert values["models_loaded"] is False  # what run_all's lockstep start waits for
     policy.ready.set()
-    h.spin_until(lambda: h.brain.counts["decisions"] >= 2, 5.0, "decisions once loaded",
+    h.spin_until(lambda: h.brain.runner.counts["decisions"] >= 2, 5.0, "decisions once loaded",
                  tick=tick)
     _, message, values = h.brain.status()
     assert message == "deciding" and values["models_loaded"] is True
@@ -298,12 +299,13 @@ def test_bad_messages_are_counted_and_ignored(make_harness):
     h = make_harness(decision_period="0.2")
     h.pub_odom.publish(odom_message(frame="map"))
     h.pub_active.publish(String(data="dancing"))
-    h.spin_until(lambda: h.brain.rejections.total >= 2 and h.brain.counts["waiting_for_odom"],
+    runner = h.brain.runner
+    h.spin_until(lambda: runner.rejections.total >= 2 and runner.counts["waiting_for_odom"],
                  5.0, "the rejections and a decision slot without odometry",
                  tick=lambda: h.pub_odom.publish(odom_message(frame="map")))
-    assert h.brain.rejections.count(topics.ODOM, "wrong_frame") >= 1
-    assert h.brain.rejections.count(topics.ACTIVE_SKILL, "unknown_id") == 1
-    assert h.brain._base is None and h.brain.counts["decisions"] == 0
+    assert h.brain.runner.rejections.count(topics.ODOM, "wrong_frame") >= 1
+    assert h.brain.runner.rejections.count(topics.ACTIVE_SKILL, "unknown_id") == 1
+    assert not runner.odometry_fresh(h.brain._now()) and runner.counts["decisions"] == 0
     level, message, values = h.brain.status()
     assert level is Level.WARN and "waiting" in message and values["waiting_for_odom"] >= 1
     reports: list = []
@@ -314,7 +316,7 @@ def test_bad_messages_are_counted_and_ignored(make_harness):
     assert reports[-1].rejected(topics.ODOM, "wrong_frame") >= 1
     assert reports[-1].rejected(topics.ACTIVE_SKILL, "unknown_id") == 1
     tick = odom_ticker(h)
-    h.spin_until(lambda: h.brain.counts["decisions"] >= 2, 5.0, "decisions", tick=tick)
+    h.spin_until(lambda: h.brain.runner.counts["decisions"] >= 2, 5.0, "decisions", tick=tick)
 
 
 @pytest.mark.parametrize("params, match", [
