@@ -9,8 +9,9 @@ Everything the brain node does at a decision happens here, through the same obje
   node's topics would;
 - the time to the next decision is ``BrainCore.next_period()``: T ~ U(1.5, 4.0) s, the
   node's one-shot timer, fired on the first 20 ms control tick at or after it;
-- ``PhysicsCore("living_room")`` + ``SkillExecutorCore`` run in-process, one 20 ms tick at a
-  time (5 physics steps each) exactly as the lockstep graph ticks them, with fall detection
+- ``PhysicsCore("living_room")`` + ``SkillExecutorCore`` run in-process in the
+  evaluations' ``SkillRig``, one 20 ms tick at a time (5 physics steps each) exactly as the
+  lockstep graph ticks them, with fall detection
   and automatic ``get_up``; while ``get_up`` is active no decision is taken (the node waits,
   re-arming its timer with a fresh period) and the step lasts until it is done.
 
@@ -67,6 +68,7 @@ from petcat_sim.scene import BALL_RADIUS
 from petcat_skills import fall
 from petcat_skills.executor import SkillExecutorCore
 from petcat_skills.policy import LoadedPolicy, load_policy
+from petcat_skills.rig import SkillRig
 
 #: The node advances its core (and publishes mode changes) on its 5 Hz mood timer.
 MOOD_TIMER_TICKS = 10
@@ -203,7 +205,9 @@ class BrainEnv(gym.Env):
         self.outcomes: Counter = Counter()
         """(outcome name) -> decisions, including ``not_installed``"""
         self.log = RolloutLog()
-        self.executor: SkillExecutorCore | None = None
+        self.rig = SkillRig(physics=self.physics, make_executor=lambda: SkillExecutorCore(
+            cfg.models_dir, policy_loader=self._load_policy))
+        self._reset_done = False
         self.episode_seed = 0
 
     # ------------------------------------------------------------------ gym API
@@ -226,7 +230,8 @@ class BrainEnv(gym.Env):
         if self.physics.has_ball:
             ball_xy = self._free_spot(xy)
             self.physics.place_ball(np.array([*ball_xy, BALL_RADIUS]))
-        self.executor = SkillExecutorCore(cfg.models_dir, policy_loader=self._load_policy)
+        self.rig.fresh_executor()
+        self._reset_done = True
         self.runner = BrainRunner(self.core, _ExecutorSink(self), _log)
         self.log = RolloutLog()
         self._ticks = 0
@@ -244,7 +249,7 @@ class BrainEnv(gym.Env):
                      "skills_installed": sorted(s.skill_name for s in self.skills)}
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
-        if self.executor is None:
+        if not self._reset_done:
             raise RuntimeError("BrainEnv.reset() must be called before step()")
         obs_before, now = self._obs, self._now
         weights = self.core.reward_weights()
@@ -290,6 +295,19 @@ class BrainEnv(gym.Env):
         return obs, float(reward), False, bool(truncated), info
 
     # ------------------------------------------------------------------ pieces
+    @property
+    def executor(self) -> SkillExecutorCore:
+        return self.rig.executor
+
+    @property
+    def state(self) -> RobotState:
+        """The robot state the next tick hands to the executor."""
+        return self.rig.state
+
+    @state.setter
+    def state(self, state: RobotState) -> None:
+        self.rig.state = state
+
     def _run_periods(self, terms: StepTerms) -> None:
         """Run to the next decision: one period, plus fresh ones while get_up is active."""
         waited_from = self.physics.time
@@ -312,17 +330,16 @@ class BrainEnv(gym.Env):
                 return
 
     def _tick(self, terms: StepTerms) -> None:
-        ph, ex = self.physics, self.executor
+        ph = self.physics
         now = ph.time
-        ex.update_state(self.state, now)
-        out = ex.tick(now)
+        self.rig.tick()
+        out = self.rig.last_output
         if out.warnings:
             self.warnings.extend(out.warnings)
         if out.active_skill != self.runner.active_skill:
             self.runner.on_active_skill(out.active_skill, now)
             if self.config.record:
                 self.log.skill_switches.append((now, out.active_skill))
-        self.state = ph.step_control(out.command)
         self._ticks += 1
         self._maybe_roll_ball()
         if self._ticks % REWARD_SAMPLE_TICKS == 0:

@@ -15,7 +15,7 @@ from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
-from petcat_skills.executor import SkillExecutorCore
+from petcat_skills.executor import ExecutorOutput, SkillExecutorCore
 from petcat_skills.skills.base import PoseRamp
 
 #: Gains of the stiff hold the rig stands the robot up with (the ``stay`` skill's).
@@ -38,6 +38,8 @@ class SkillRig:
         self.make_executor = make_executor
         self.executor = make_executor()
         self.state: RobotState = self.physics.state()
+        self.last_output: ExecutorOutput | None = None
+        """what the executor's last tick produced (command, active skill, warnings)"""
         self.record_feet = record_feet
         self.foot_z: list[np.ndarray] = []
 
@@ -55,7 +57,7 @@ class SkillRig:
         """Robot state to the executor, one tick, its command to the physics."""
         ex, ph = self.executor, self.physics
         ex.update_state(self.state, ph.time)
-        out = ex.tick(ph.time)
+        out = self.last_output = ex.tick(ph.time)
         self.state = ph.step_control(out.command)
         if self.record_feet:
             self.foot_z.append(ph.foot_heights())
