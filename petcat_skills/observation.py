@@ -1,8 +1,10 @@
-"""The one observation function: what a policy sees, built from a contract ``RobotState``.
+"""The one observation function and its mirror, the one action decoder: what a policy sees,
+built from a contract ``RobotState``, and the motor command its action means.
 
-Training envs call it on the physics core's state; the skill executor calls it on the state
-it decoded from /joint_states, /imu/data and /odom. Same function, same bytes (a test
-proves it), so a policy never meets an input it was not trained on.
+Training envs call them on the physics core's state; the skill executor calls them on the
+state it decoded from /joint_states, /imu/data and /odom. Same functions, same bytes (a test
+proves it), so a policy never meets an input it was not trained on, and its action means
+the same command in training and on the robot.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import RobotState
+from petcat_msgs_py.types import MotorCommand, RobotState
 
 #: Names and sizes of the proprioceptive blocks, in order (the walk teacher's layout).
 PROPRIO_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -52,3 +54,23 @@ def build_observation(
             np.asarray(command, dtype=np.float64),
         ]
     ).astype(np.float32)
+
+
+class ActionDecoder:
+    """A policy action -> its motor command: q* = ``default_pose`` + ``scale`` * action,
+    clipped to the contract's joint range, with fixed gains."""
+
+    def __init__(self, default_pose: np.ndarray, scale: float, kp: float | np.ndarray,
+                 kd: float | np.ndarray) -> None:
+        self.default_pose = np.asarray(default_pose, dtype=np.float64)
+        self.scale = float(scale)
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=np.float64), (robot.NUM_JOINTS,))
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=np.float64), (robot.NUM_JOINTS,))
+
+    def joint_targets(self, action: np.ndarray) -> np.ndarray:
+        """q* of ``action`` before the range clip."""
+        return self.default_pose + self.scale * np.asarray(action, dtype=np.float64)
+
+    def command(self, action: np.ndarray) -> MotorCommand:
+        q = np.clip(self.joint_targets(action), robot.JOINT_LOWER, robot.JOINT_UPPER)
+        return MotorCommand.create(q=q, kp=self.kp, kd=self.kd)

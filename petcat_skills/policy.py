@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from petcat_msgs_py import manifest, robot
-from petcat_skills.observation import PROPRIO_LAYOUT
+from petcat_skills.observation import PROPRIO_LAYOUT, ActionDecoder
 
 METADATA_FILE = "petcat_policy.json"
 FORMAT = "petcat-policy/1"
@@ -167,6 +167,8 @@ class LoadedPolicy:
         self.kd = np.asarray(metadata.kd, dtype=np.float64)
         self.command_low = np.asarray(metadata.command_low, dtype=np.float64)
         self.command_high = np.asarray(metadata.command_high, dtype=np.float64)
+        #: what an action means (the same decoder the training env used)
+        self.actions = ActionDecoder(self.default_pose, metadata.action_scale, self.kp, self.kd)
         try:
             probe = self.act(np.zeros(metadata.observation_size, dtype=np.float32))
         except RuntimeError as exc:
@@ -187,7 +189,7 @@ class LoadedPolicy:
         return out[0].numpy().astype(np.float64)
 
     def joint_targets(self, action: np.ndarray) -> np.ndarray:
-        return self.default_pose + self.metadata.action_scale * action
+        return self.actions.joint_targets(action)
 
 
 def load_policy_file(path: pathlib.Path) -> LoadedPolicy:

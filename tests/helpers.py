@@ -178,6 +178,10 @@ class FakePolicy:
         self.kd = np.zeros(robot.NUM_JOINTS)
         self.command_low = np.asarray(command_low, dtype=float)
         self.command_high = np.asarray(command_high, dtype=float)
+        from petcat_skills.observation import ActionDecoder
+
+        self.actions = ActionDecoder(self.default_pose, self.metadata.action_scale, self.kp,
+                                     self.kd)
         self.seen: list = []
 
     def act(self, obs):
@@ -185,4 +189,4 @@ class FakePolicy:
         return self._np.full(len(self.default_pose), self.action)
 
     def joint_targets(self, action):
-        return self.default_pose + self.metadata.action_scale * action
+        return self.actions.joint_targets(action)

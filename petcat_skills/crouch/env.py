@@ -42,7 +42,7 @@ from petcat_sim.physics import PhysicsCore
 from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
 from petcat_skills import fall
-from petcat_skills.observation import PROPRIO_SIZE, build_observation
+from petcat_skills.observation import PROPRIO_SIZE, ActionDecoder, build_observation
 from petcat_skills.sensor_noise import NO_NOISE, SensorNoise, noisy_state
 from petcat_skills.skills.blend import Blender
 
@@ -104,11 +104,13 @@ def total_action(residual: np.ndarray, h: float) -> np.ndarray:
     return nominal_action(h) + np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
 
 
+#: q* = DEFAULT_POSE + 0.5 a with KP / KD (what the exported crouch.pt's metadata says too)
+ACTIONS = ActionDecoder(DEFAULT_POSE, ACTION_SCALE, KP, KD)
+
+
 def joint_command(action: np.ndarray) -> MotorCommand:
     """The motor command of a total action, exactly as PolicySkill builds it."""
-    q = np.clip(DEFAULT_POSE + ACTION_SCALE * np.asarray(action, dtype=np.float64),
-                robot.JOINT_LOWER, robot.JOINT_UPPER)
-    return MotorCommand.create(q=q, kp=KP, kd=KD)
+    return ACTIONS.command(action)
 
 
 def settled_height(core: PhysicsCore, pose: np.ndarray, seconds: float = 3.0) -> float:

@@ -84,11 +84,6 @@ def smoothstep(a: float) -> float:
     return a * a * (3.0 - 2.0 * a)
 
 
-def clip_to_joint_range(q: np.ndarray) -> np.ndarray:
-    """Inside the contract's joint range (the model's stops)."""
-    return np.clip(q, robot.JOINT_LOWER, robot.JOINT_UPPER)
-
-
 def clip_to_go1_range(q: np.ndarray) -> np.ndarray:
     """Inside the range a real Go1 may be commanded to (``robot.ENFORCE_LOWER/UPPER``)."""
     return np.clip(q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER)

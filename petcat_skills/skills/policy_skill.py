@@ -19,7 +19,7 @@ from petcat_msgs_py.errors import NonFiniteError
 from petcat_msgs_py.types import Mode, MotorCommand, RobotState, yaw_of
 from petcat_skills.observation import build_observation
 from petcat_skills.policy import LoadedPolicy
-from petcat_skills.skills.base import Skill, SkillContext, clip_to_joint_range
+from petcat_skills.skills.base import Skill, SkillContext
 
 #: A /cmd_vel younger than this overrides the goal (manual driving).
 CMD_VEL_TIMEOUT = 0.5
@@ -100,5 +100,4 @@ class PolicySkill(Skill):
             raise NonFiniteError(f"{self.name} policy ({self.policy.source}) returned a "
                                  "non-finite action; check the model file")
         self.last_action = action
-        q = clip_to_joint_range(self.policy.joint_targets(action))
-        return MotorCommand.create(q=q, kp=self.policy.kp, kd=self.policy.kd)
+        return self.policy.actions.command(action)

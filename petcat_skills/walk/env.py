@@ -29,7 +29,7 @@ from petcat_sim.physics import PhysicsCore
 from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
 from petcat_skills import fall
-from petcat_skills.observation import build_observation
+from petcat_skills.observation import ActionDecoder, build_observation
 from petcat_skills.sensor_noise import NO_NOISE, SensorNoise, noisy_state
 
 if TYPE_CHECKING:
@@ -142,11 +142,13 @@ def is_fallen(state: RobotState) -> bool:
     return fall.is_fallen(state) or bool(state.base.position[2] < MIN_TRUNK_HEIGHT)
 
 
+#: q* = HOME + 0.5 a with kp 35, kd 0 (what the exported walk.pt's metadata says too)
+ACTIONS = ActionDecoder(robot.HOME_POSE, ACTION_SCALE, KP, KD)
+
+
 def joint_command(action: np.ndarray) -> MotorCommand:
-    """The motor command of a policy action: q* = HOME + 0.5 a, kp 35, kd 0."""
-    q = np.clip(robot.HOME_POSE + ACTION_SCALE * np.asarray(action, dtype=np.float64),
-                robot.JOINT_LOWER, robot.JOINT_UPPER)
-    return MotorCommand.create(q=q, kp=KP, kd=KD)
+    """The motor command of a policy action."""
+    return ACTIONS.command(action)
 
 
 @dataclass
