@@ -13,18 +13,15 @@ recorder's log time orders them).
 from __future__ import annotations
 
 import pathlib
-from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from petcat_brain.metrics import run_lengths, timeline_metrics
 from petcat_msgs_py import robot, topics
 from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
 from petcat_skills.fall import LEVEL_GRAVITY_Z
-
-#: Projected gravity z below this counts as upright (z = -1 is level).
-#: The recovery skill; each of its episodes is one fall.
 
 
 @dataclass
@@ -125,17 +122,8 @@ def segments(events: list[tuple[float, str]], start: float, end: float
     return out
 
 
-def value_at(events: list[tuple[float, str]], t: float) -> str | None:
-    current = None
-    for te, value in events:
-        if te > t:
-            break
-        current = value
-    return current
-
-
-def _stats(values: list[float]) -> dict[str, float]:
-    if not values:
+def _stats(values: np.ndarray) -> dict[str, float]:
+    if not len(values):
         return {"n": 0}
     a = np.asarray(values)
     return {"n": len(values), "mean": float(a.mean()), "std": float(a.std()),
@@ -144,35 +132,19 @@ def _stats(values: list[float]) -> dict[str, float]:
 
 def analyse(rec: Recording, start: float | None = None, duration: float | None = None,
             top_k: int = 3) -> dict[str, object]:
-    """Table 1 rows, switch rates, skill run-lengths, time upright and falls over
-    [start, start + duration] (default: first mode to the end of the recording)."""
+    """Table 1 rows, switch rates, skill run-lengths (``petcat_brain.metrics``' rules), time
+    upright and falls over [start, start + duration] (default: first mode to the end of the
+    recording)."""
     if start is None:
         start = rec.first_mode_time if rec.first_mode_time is not None else (
             float(rec.clock.min()) if len(rec.clock) else 0.0)
     end = rec.end_time if duration is None else min(rec.end_time, start + duration)
     span = max(0.0, end - start)
-    mode_segs = segments(rec.modes, start, end)
+    m = timeline_metrics(rec.modes, rec.skills, start, end, [mode.value for mode in Mode])
     skill_segs = segments(rec.skills, start, end)
-
-    dispatches: dict[str, Counter[str]] = {m.value: Counter() for m in Mode}
-    skill_switches = 0
-    for (_, prev), (t, skill) in zip(rec.skills, rec.skills[1:], strict=False):
-        if not (start <= t < end) or prev == skill:
-            continue
-        skill_switches += 1
-        mode = value_at(rec.modes, t)
-        if mode is not None:
-            dispatches.setdefault(mode, Counter())[skill] += 1
-    mode_switches = sum(1 for t, _ in rec.modes[1:] if start < t < end)
-
-    rows = []
-    names = [m.value for m in Mode] + sorted({s[0] for s in mode_segs} - {m.value for m in Mode})
-    for mode in names:
-        dwell = [hi - lo for m, lo, hi in mode_segs if m == mode]
-        rows.append({"mode": mode, "visits": len(dwell), "time_s": float(sum(dwell)),
-                     "mean_dwell_s": float(np.mean(dwell)) if dwell else None,
-                     "std_dwell_s": float(np.std(dwell)) if dwell else None,
-                     "top_dispatches": dispatches.get(mode, Counter()).most_common(top_k)})
+    rows = [{"mode": mode, **v,
+             "top_dispatches": list(m["skill_dispatches"].get(mode, {}).items())[:top_k]}
+            for mode, v in m["modes"].items()]
 
     in_window = (rec.imu_t >= start) & (rec.imu_t <= end)
     gz = rec.imu_gz[in_window]
@@ -185,13 +157,12 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
         "window_s": [start, end],
         "span_s": span,
         "table": rows,
-        "mode_switches": mode_switches,
-        "mode_switches_per_min": mode_switches / minutes if span else None,
-        "skill_switches": skill_switches,
-        "skill_switches_per_min": skill_switches / minutes if span else None,
-        "skill_run_length_s": _stats([hi - lo for _, lo, hi in skill_segs]),
-        "median_skill_run_length_s": (float(np.median([hi - lo for _, lo, hi in skill_segs]))
-                                      if skill_segs else None),
+        "mode_switches": m["mode_changes"],
+        "mode_switches_per_min": m["mode_changes"] / minutes if span else None,
+        "skill_switches": m["skill_switches"],
+        "skill_switches_per_min": m["skill_switches"] / minutes if span else None,
+        "skill_run_length_s": _stats(run_lengths(rec.skills, start, end)),
+        "median_skill_run_length_s": m["median_run_length_s"],
         "imu_samples": int(len(gz)),
         "upright_fraction": upright_fraction,
         "time_upright_s": upright_fraction * span if upright_fraction is not None else None,
@@ -199,9 +170,9 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
         "motor_commands": int(np.sum((rec.command_t >= start) & (rec.command_t <= end))),
         "motor_commands_outside_go1_range": int(np.sum(
             (rec.outside_go1_range_t >= start) & (rec.outside_go1_range_t <= end))),
-        "get_up_time_s": _stats(get_ups),
+        "get_up_time_s": _stats(np.asarray(get_ups)),
         "last_get_up_unfinished": unfinished,
-        "mode_segments": [list(s) for s in mode_segs],
+        "mode_segments": [list(s) for s in segments(rec.modes, start, end)],
         "skill_segments": [list(s) for s in skill_segs],
     }
 

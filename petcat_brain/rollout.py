@@ -3,7 +3,8 @@
 A rollout is one long ``BrainEnv`` episode (no truncation by decisions) driven by a brain
 policy exactly as the node drives it (observe -> policy -> masks -> goal -> executor), with
 the physics core and the skill executor ticked in lockstep. From its log it measures what
-the paper's Table 1 and ablations talk about:
+the paper's Table 1 and ablations talk about (the timeline rules are
+``petcat_brain.metrics``', shared with the report of a graph recording):
 
 - mode visits: number, mean and std of the dwell of completed visits (the last, cut off by
   the end of the rollout, counts in the time but not in the dwell statistics);
@@ -24,6 +25,7 @@ import numpy as np
 from petcat_brain.attractor import MIN_DWELL_S, MODES
 from petcat_brain.brain_core import BrainConfig, BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
+from petcat_brain.metrics import timeline_metrics
 from petcat_msgs_py.types import Mode
 
 #: Mean dwell per mode must lie in this range (issue 6), seconds.
@@ -76,75 +78,22 @@ def run_rollout(policy: BrainPolicy, duration: float, seed: int, variant: Varian
     return env, metrics
 
 
-def _mode_visits(env: BrainEnv, start: float, end: float) -> list[tuple[str, float, float, bool]]:
-    """(mode, entered, left, completed) for every visit, in order."""
-    if env.core.attractor is None:
-        return []
-    history = [c for c in env.core.attractor.history if c.time <= end]
-    visits = []
-    for i, change in enumerate(history):
-        left = history[i + 1].time if i + 1 < len(history) else end
-        visits.append((change.mode.value, max(change.time, start), left, i + 1 < len(history)))
-    return visits
-
-
-def _mode_at(visits: list[tuple[str, float, float, bool]], t: float) -> str:
-    """The mode at time ``t``: that of the last visit entered at or before it."""
-    current = "none"
-    for mode, entered, _, _ in visits:
-        if entered > t:
-            break
-        current = mode
-    return current
-
-
 def measure(env: BrainEnv, start: float, end: float) -> dict:
-    duration = end - start
-    visits = _mode_visits(env, start, end)
-    modes: dict[str, dict] = {}
-    for mode in (m.value for m in MODES):
-        mine = [v for v in visits if v[0] == mode]
-        dwell = [v[2] - v[1] for v in mine if v[3]]
-        modes[mode] = {
-            "visits": len(mine),
-            "completed": len(dwell),
-            "mean_dwell_s": float(np.mean(dwell)) if dwell else None,
-            "std_dwell_s": float(np.std(dwell)) if dwell else None,
-            "time_s": float(sum(v[2] - v[1] for v in mine)),
-        }
-
-    switches = [(t, s) for t, s in env.log.skill_switches if start <= t <= end]
-    transitions = switches[1:]  # the first is the initial activation, not a transition
-    dispatches: Counter = Counter()
-    for t, skill in transitions:
-        dispatches[(_mode_at(visits, t) if visits else "none", skill)] += 1
-    run_lengths = [b[0] - a[0] for a, b in zip(switches, switches[1:], strict=False)]
+    modes = ([(c.time, c.mode.value) for c in env.core.attractor.history]
+             if env.core.attractor is not None else [])
+    metrics = timeline_metrics(modes, env.log.skill_switches, start, end,
+                               [m.value for m in MODES])
+    dispatches = metrics["skill_dispatches"]
     decisions = env.log.decisions
     walk_decided = sum(1 for d in decisions if d["mode"] in NO_WALK_MODES and d["skill"] == "walk")
-    walk_switched = sum(n for (mode, skill), n in dispatches.items()
-                        if mode in NO_WALK_MODES and skill == "walk")
+    walk_switched = sum(dispatches.get(mode, {}).get("walk", 0) for mode in NO_WALK_MODES)
     # A decision deferred while get_up stands the robot up is not a period the brain drew:
     # the gap before it spans one period or more plus the get_up, so it is left out here.
     periods = np.array([b["time"] - a["time"] for a, b in zip(decisions, decisions[1:],
                                                                strict=False)
                         if not b.get("waited_for_get_up", False)])
 
-    by_mode: dict[str, dict[str, int]] = {}
-    for (mode, skill), n in dispatches.items():
-        by_mode.setdefault(mode, {})[skill] = n
-    metrics = {
-        "duration_s": duration,
-        "modes": modes,
-        "modes_visited": sum(1 for m in modes.values() if m["visits"] > 0),
-        "mode_changes": max(len(visits) - 1, 0),
-        "skill_dispatches": {m: dict(sorted(d.items(), key=lambda kv: -kv[1]))
-                             for m, d in sorted(by_mode.items())},
-        "skill_switches": len(transitions),
-        "switches_per_min": len(transitions) / (duration / 60.0) if duration > 0 else 0.0,
-        "median_run_length_s": float(np.median(run_lengths)) if run_lengths else None,
-        "mean_run_length_s": float(np.mean(run_lengths)) if run_lengths else None,
-        "switch_interval_cv": float(np.std(run_lengths) / np.mean(run_lengths))
-        if len(run_lengths) > 1 else None,
+    metrics.update({
         "decisions": len(decisions),
         "decision_period_mean_s": float(periods.mean()) if periods.size else None,
         "decision_period_range_s": [float(periods.min()), float(periods.max())]
@@ -158,7 +107,7 @@ def measure(env: BrainEnv, start: float, end: float) -> dict:
         "falls_detected": env.executor.stats.falls_detected,
         "ball_rolls": len(env.log.ball_rolls),
         "skills_installed": sorted(s.skill_name for s in env.skills),
-    }
+    })
     metrics["checks"] = checks(metrics, attractor=env.core.attractor is not None)
     return metrics
 

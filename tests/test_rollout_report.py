@@ -93,9 +93,11 @@ def test_table_counts_visits_dwell_and_dispatches(report_and_recording) -> None:
     report, rec = report_and_recording
     assert rec.modes == MODES
     rows = {r["mode"]: r for r in report["table"]}
-    assert rows["RESTING"]["visits"] == 2
-    assert rows["RESTING"]["mean_dwell_s"] == pytest.approx((8.0 + 2.9) / 2)
-    assert rows["RESTING"]["std_dwell_s"] == pytest.approx(abs(8.0 - 2.9) / 2)
+    # the second RESTING visit (17 .. 19.9 s) is cut by the window: time, not dwell
+    assert rows["RESTING"]["visits"] == 2 and rows["RESTING"]["completed"] == 1
+    assert rows["RESTING"]["time_s"] == pytest.approx(8.0 + 2.9)
+    assert rows["RESTING"]["mean_dwell_s"] == pytest.approx(8.0)
+    assert rows["RESTING"]["std_dwell_s"] == pytest.approx(0.0)
     assert rows["STALKING"]["visits"] == 1
     assert rows["STALKING"]["mean_dwell_s"] == pytest.approx(9.0)
     assert rows["PLAYING"]["visits"] == 0
@@ -108,8 +110,9 @@ def test_table_counts_visits_dwell_and_dispatches(report_and_recording) -> None:
 
 def test_run_length_upright_and_falls(report_and_recording, tmp_path) -> None:
     report, rec = report_and_recording
-    # stay 2, crouch 8, get_up 2, walk 6, lie_belly 1.9 (cut at the last clock, 19.9 s)
-    assert report["median_skill_run_length_s"] == pytest.approx(2.0)
+    # stay 2, crouch 8, get_up 2, walk 6; lie_belly (18 .. 19.9 s) is cut by the window
+    assert report["median_skill_run_length_s"] == pytest.approx(4.0)
+    assert report["skill_run_length_s"]["n"] == 4
     assert report["upright_fraction"] == pytest.approx(180 / 200)
     assert report["falls"] == 1
     assert report["get_up_time_s"]["mean"] == pytest.approx(2.0)
@@ -118,7 +121,7 @@ def test_run_length_upright_and_falls(report_and_recording, tmp_path) -> None:
     assert report["motor_commands_outside_go1_range"] == 20  # t = 4.0 .. 5.9
     md = table_markdown(report)
     assert "outside the Go1 range: 20 of 200" in md
-    assert "| RESTING | 2 | 5.4 | 2.6 | `crouch:1, lie_belly:1` |" in md  # 5.45, 2.55
+    assert "| RESTING | 2 | 8.0 | 0.0 | `crouch:1, lie_belly:1` |" in md
     assert "| PLAYING | 0 | - | - | `-` |" in md
     png = tmp_path / "timeline.png"
     plot_timeline(report, rec, png)
@@ -129,7 +132,10 @@ def test_window_clips_segments(report_and_recording) -> None:
     _, rec = report_and_recording
     report = analyse(rec, start=5.0, duration=10.0)
     rows = {r["mode"]: r for r in report["table"]}
-    assert rows["RESTING"]["mean_dwell_s"] == pytest.approx(3.0)  # 5 .. 8
-    assert rows["STALKING"]["mean_dwell_s"] == pytest.approx(7.0)  # 8 .. 15
+    # RESTING began before the window and STALKING ends after it: time, no dwell
+    assert rows["RESTING"]["time_s"] == pytest.approx(3.0)  # 5 .. 8
+    assert rows["STALKING"]["time_s"] == pytest.approx(7.0)  # 8 .. 15
+    assert rows["RESTING"]["mean_dwell_s"] is None and rows["STALKING"]["mean_dwell_s"] is None
+    assert report["mode_switches"] == 1
     assert report["skill_switches"] == 2  # get_up at 10, walk at 12
     assert report["falls"] == 1
