@@ -71,7 +71,7 @@ class ChildProcess:
 
     def signal(self, sig: int) -> None:
         """Send ``sig`` to the process (to its group with ``own_group``), if it is there."""
-        _send(self.proc, sig, self.own_group)
+        send_signal(self.proc, sig, self.own_group)
 
     def stop(self, grace: Sequence[float] = STOP_GRACE) -> int:
         """``stop_processes`` on this one, then the log is closed. The exit status."""
@@ -82,13 +82,15 @@ class ChildProcess:
         return self.proc.returncode
 
 
-def _send(proc: subprocess.Popen, sig: int, whole_group: bool) -> None:
+def send_signal(proc: subprocess.Popen, sig: int, whole_group: bool = False) -> None:
+    """``sig`` to ``proc`` (to its whole process group with ``whole_group``); nothing if it
+    is gone."""
     try:
         if whole_group:
             os.killpg(proc.pid, sig)
         elif proc.poll() is None:
             proc.send_signal(sig)
-    except ProcessLookupError:
+    except (ProcessLookupError, PermissionError):
         pass
 
 
@@ -104,7 +106,7 @@ def stop_processes(procs: Iterable[subprocess.Popen], grace: Sequence[float] = S
         if not running:
             return
         for proc in running:
-            _send(proc, sig, whole_group)
+            send_signal(proc, sig, whole_group)
         deadline = time.monotonic() + wait
         for proc in running:
             try:

@@ -19,7 +19,6 @@ import pathlib
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 
 def message_class(type_name: str):
@@ -54,7 +53,8 @@ def format_message(msg: object, indent: int = 0) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from petcat_msgs_py import qos, topics
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import qos
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("topic", help="one of: " + ", ".join(t.name for t in topics.CONTRACT))
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     count = 1 if args.once else args.count
     os.environ.setdefault("ROS_DOMAIN_ID", "42")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from petcat_msgs_py.transport import use_loopback_transport
+    from petcat_runtime.transport import use_loopback_transport
 
     use_loopback_transport()
     import rclpy

@@ -13,9 +13,11 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float32MultiArray, String
 
 from petcat_brain.params import BrainParams
-from petcat_msgs_py import MOOD_LABELS, codec, qos, topics
-from petcat_msgs_py.diagnostics import StatusReport, parse_diagnostic_array
+from petcat_msgs_py import MOOD_LABELS, topics
+from petcat_msgs_py.diagnostics import StatusReport
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.ros import codec, qos
+from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array
 from petcat_msgs_py.types import GET_UP_SKILL
 
 BARS = " ▁▂▃▄▅▆▇█"

@@ -21,7 +21,7 @@ from collections.abc import Mapping
 import yaml
 
 from petcat_brain.params import BrainParams
-from petcat_msgs_py.params import ConfigError, ParameterTable, ParamSpec
+from petcat_runtime.params import ConfigError, ParameterTable, ParamSpec
 from petcat_sim.runner import SimConfig
 from petcat_skills.params import ExecutorConfig
 

@@ -19,7 +19,6 @@ import sys
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from petcat_msgs_py import topics  # noqa: E402
 
@@ -100,7 +99,7 @@ class McapRecorder:
 
         from mcap.writer import CompressionType, Writer
 
-        from petcat_msgs_py import qos
+        from petcat_msgs_py.ros import qos
 
         self.output = output
         self._file = open(output, "wb")  # noqa: SIM115 - closed in close()

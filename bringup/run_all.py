@@ -22,18 +22,17 @@ import sys
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from bringup import node_config  # noqa: E402
 from bringup.monitor import Monitor  # noqa: E402
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
-from petcat_msgs_py import transport  # noqa: E402
-from petcat_msgs_py.params import ConfigError  # noqa: E402
-from petcat_msgs_py.realtime import MAX_PRIORITY  # noqa: E402
+from petcat_runtime import transport  # noqa: E402
+from petcat_runtime.params import ConfigError  # noqa: E402
+from petcat_runtime.realtime import MAX_PRIORITY  # noqa: E402
 
 DEFAULT_DOMAIN_ID = "42"
 #: SCHED_FIFO priority of the sim and the executor in realtime mode: on 2 shared cores it
-#: takes the executor's p99 period jitter from 6.9 to 1.7 ms (petcat_msgs_py.realtime).
+#: takes the executor's p99 period jitter from 6.9 to 1.7 ms (petcat_runtime.realtime).
 DEFAULT_REALTIME_PRIORITY = 80
 NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
 #: Lockstep: wall seconds the skill executor (whose commands move sim time) is held back at

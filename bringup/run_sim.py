@@ -20,7 +20,6 @@ import pathlib
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from petcat_sim.runner import CLOCK_MODES, INITIAL_POSES, SCENES  # noqa: E402
 

@@ -18,7 +18,6 @@ import pathlib
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from bringup import node_config  # noqa: E402
 from petcat_skills.params import CLOCK_MODES, INITIAL_SKILLS  # noqa: E402

@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
+from bringup.child import send_signal, stop_processes
+
 
 @dataclass
 class NodeSpec:
@@ -113,27 +115,11 @@ class Supervisor:
     def stop(self) -> dict[str, int | None]:
         """Stop every node: SIGINT, then SIGTERM, then SIGKILL to the whole process group."""
         self.stopping = True
-        for sig, grace in ((signal.SIGINT, self.sigint_grace),
-                           (signal.SIGTERM, self.sigterm_grace),
-                           (signal.SIGKILL, 1.0)):
-            running = [c for c in self.children.values() if c.process.poll() is None]
-            if not running:
-                break
-            for child in running:
-                _signal_group(child.process, sig)
-            deadline = time.monotonic() + grace
-            while time.monotonic() < deadline and any(c.process.poll() is None for c in running):
-                time.sleep(0.02)
+        stop_processes([c.process for c in self.children.values()],
+                       grace=(self.sigint_grace, self.sigterm_grace, 1.0), whole_group=True)
         # Reap stragglers in the groups (children of a node that outlived it).
         for child in self.children.values():
-            _signal_group(child.process, signal.SIGKILL)
+            send_signal(child.process, signal.SIGKILL, whole_group=True)
             if child.log:
                 child.log.close()
         return {name: c.process.poll() for name, c in self.children.items()}
-
-
-def _signal_group(process: subprocess.Popen, sig: int) -> None:
-    try:
-        os.killpg(process.pid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass

@@ -20,9 +20,9 @@ import signal
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from petcat_msgs_py import codec, errors, qos, topics  # noqa: E402
+from petcat_msgs_py import errors, topics  # noqa: E402
+from petcat_msgs_py.ros import codec, qos  # noqa: E402
 
 Pose = tuple  # (joints, base position, base orientation, ball or None)
 

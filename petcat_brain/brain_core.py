@@ -35,9 +35,9 @@ from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
 from petcat_brain.installed import mask_uninstalled
 from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
-from petcat_msgs_py import manifest
 from petcat_msgs_py.entities import Entity
 from petcat_msgs_py.types import Mode, SkillId
+from petcat_runtime import manifest
 
 log = logging.getLogger(__name__)
 

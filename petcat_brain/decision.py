@@ -15,7 +15,7 @@ import numpy as np
 
 from petcat_brain.attractor import MODE_TABLE, GoalKind
 from petcat_brain.geometry import Footprint, distance_to_footprint
-from petcat_msgs_py.entities import Entity, decode_entities, encode_entities
+from petcat_msgs_py.entities import Entity, entity_of
 from petcat_msgs_py.types import Mode
 
 PERIOD_LOW_S = 1.5
@@ -81,11 +81,12 @@ def footprint_of(entity: Entity) -> Footprint:
 
 
 def default_entities() -> tuple[Entity, ...]:
-    """The living room's entities from ``petcat_sim.scene`` (defaults only), decoded from the
-    very MarkerArray the sim publishes, so they equal what the node hears."""
+    """The living room's entities from ``petcat_sim.scene`` (defaults only), through the
+    checks their /petcat/entities markers pass, so they equal what the node hears (a test
+    compares them with the decoded markers)."""
     from petcat_sim.scene import ENTITIES
 
-    return tuple(decode_entities(encode_entities(ENTITIES, stamp=0.0)))
+    return tuple(entity_of(e) for e in ENTITIES)
 
 
 def soft_footprints(entities: Iterable[Entity]) -> list[Footprint]:

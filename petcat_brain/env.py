@@ -61,8 +61,9 @@ from petcat_brain.installed import installed_skills
 from petcat_brain.mood import RewardWeights
 from petcat_brain.observation import OBS_DIM
 from petcat_brain.runner import WAIT_GET_UP, BrainRunner
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
+from petcat_runtime import manifest
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
 from petcat_skills import fall

@@ -19,8 +19,8 @@ import torch
 
 from petcat_brain.brain_core import BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
-from petcat_msgs_py import manifest
 from petcat_msgs_py.types import SkillId
+from petcat_runtime import manifest
 
 ICM_MODEL = "brain_icm.pt"
 TERMS = ("reward", "curiosity", "comfort", "play", "hold")

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import pathlib
 
-from petcat_msgs_py import manifest
 from petcat_msgs_py.types import SkillId
+from petcat_runtime import manifest
 
 
 def installed_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozenset[SkillId]:

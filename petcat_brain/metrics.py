@@ -2,7 +2,7 @@
 
 One implementation for both sources: in-process rollouts (``petcat_brain.rollout``, from the
 attractor's history and the env's skill switches) and recordings of the graph
-(``bringup.rollout_report``, from /petcat/mode and /petcat/active_skill in an MCAP file).
+(``petcat_tools.rollout_report``, from /petcat/mode and /petcat/active_skill in an MCAP file).
 
 The rules, over a window [start, end] of sim time:
 

@@ -39,17 +39,19 @@ from petcat_brain.brain_core import BrainConfig, BrainCore, Decision, load_polic
 from petcat_brain.installed import installed_skills
 from petcat_brain.params import BrainParams
 from petcat_brain.runner import BrainRunner
-from petcat_msgs_py import codec, qos, topics
-from petcat_msgs_py.diagnostics import Level, build_diagnostic_array
-from petcat_msgs_py.entities import decode_entities
+from petcat_msgs_py import topics
+from petcat_msgs_py.diagnostics import Level
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.manifest import ModelIntegrityError
-from petcat_msgs_py.params import ConfigError
-from petcat_msgs_py.ros_main import run_node
-from petcat_msgs_py.ros_params import declare_parameters
-from petcat_msgs_py.ros_subscriptions import subscribe_checked
+from petcat_msgs_py.ros import codec, qos
+from petcat_msgs_py.ros.diagnostics import build_diagnostic_array
+from petcat_msgs_py.ros.entities import decode_entities
+from petcat_msgs_py.ros.subscriptions import subscribe_checked
 from petcat_msgs_py.types import Mode, Mood, SkillId
 from petcat_msgs_py.types import projected_gravity as gravity_in_body
+from petcat_runtime.manifest import ModelIntegrityError
+from petcat_runtime.params import ConfigError
+from petcat_runtime.ros_node import run_node
+from petcat_runtime.ros_params import declare_parameters
 from petcat_skills.fall import FALLEN_GRAVITY_Z
 
 NODE_NAME = BrainParams.node_name

@@ -1,6 +1,6 @@
 """The brain node's parameters (no rclpy): names, defaults, descriptions, valid values.
 
-A ``petcat_msgs_py.params.ParameterTable``. ``forced_mode`` and ``decision_period`` can be
+A ``petcat_runtime.params.ParameterTable``. ``forced_mode`` and ``decision_period`` can be
 changed while the brain runs (``ros2 param set /brain forced_mode PLAYING``); the node
 validates a change with ``BrainParams.replaced`` before accepting it.
 """
@@ -13,8 +13,8 @@ from typing import ClassVar
 from petcat_brain.brain_core import POLICY_KINDS
 from petcat_brain.decision import FIXED_PERIOD_RANGE, STOCHASTIC, parse_decision_period
 from petcat_msgs_py.errors import UnknownIdError
-from petcat_msgs_py.params import ConfigError, ParameterTable, param
 from petcat_msgs_py.types import Mode
+from petcat_runtime.params import ConfigError, ParameterTable, param
 
 MODES_OR_EMPTY = ("", *(m.value for m in Mode))
 

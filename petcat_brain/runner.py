@@ -28,12 +28,13 @@ import numpy as np
 
 from petcat_brain.brain_core import BrainCore, Decision
 from petcat_brain.observation import ObservationInputs
-from petcat_msgs_py import manifest, topics
+from petcat_msgs_py import topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.log import Log, Throttle
 from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import MOOD_LABELS, BaseSample, Mode, SkillId
+from petcat_runtime import manifest
+from petcat_runtime.log import Log, Throttle
 
 #: A play target not heard from for this long is no longer seen.
 PLAY_TARGET_TIMEOUT_S = 1.0

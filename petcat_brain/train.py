@@ -34,9 +34,14 @@ import torch
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
-from petcat_msgs_py import manifest
+from petcat_runtime import manifest
 from petcat_skills.cli import given_flags
-from petcat_skills.sb3_progress import PPO_LOSS_COLUMNS, TrainingProgress, resume_point
+from petcat_skills.sb3_training import (
+    PPO_LOSS_COLUMNS,
+    TrainingProgress,
+    resume_point,
+    vec_env,
+)
 
 
 @dataclass
@@ -90,20 +95,9 @@ def env_config(args: Args) -> BrainEnvConfig:
 
 
 def make_vec_env(args: Args):
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
     config = env_config(args)
-
-    def factory(rank: int):
-        def make() -> Monitor:
-            torch.set_num_threads(1)
-            return Monitor(BrainEnv(replace(config, icm_seed=args.seed + rank)))
-        return make
-
-    makers = [factory(i) for i in range(args.n_envs)]
-    venv = DummyVecEnv(makers) if args.n_envs == 1 else SubprocVecEnv(makers)
-    venv.seed(args.seed)
+    venv = vec_env(lambda rank: BrainEnv(replace(config, icm_seed=args.seed + rank)),
+                   args.n_envs, args.seed, subprocesses=args.n_envs > 1)
     if args.normalize_reward:
         from stable_baselines3.common.vec_env import VecNormalize
 

@@ -4,7 +4,7 @@ Plain-Python types and constants import without rclpy::
 
     from petcat_msgs_py import MotorCommand, RobotState, SkillId, Mode, robot, topics
 
-ROS message conversion lives in ``petcat_msgs_py.codec`` and QoS in ``petcat_msgs_py.qos``
+ROS message conversion lives in ``petcat_msgs_py.ros.codec`` and QoS in ``petcat_msgs_py.ros.qos``
 (both need rclpy and the common interfaces).
 """
 

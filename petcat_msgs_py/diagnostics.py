@@ -2,9 +2,9 @@
 
 ``RejectionCounter`` is plain Python (cores and tests use it without rclpy); it also decides
 when a rejection may be logged again, so a flood of bad messages gives one warning per
-second per (topic, reason) instead of one per message. ``build_diagnostic_array`` turns a
-node's status into ``diagnostic_msgs/DiagnosticArray`` and ``parse_diagnostic_array`` reads
-one back (tests, dashboards)::
+second per (topic, reason) instead of one per message. ``StatusReport`` is a status read
+back. ``petcat_msgs_py.ros.diagnostics`` turns a node's status into
+``diagnostic_msgs/DiagnosticArray`` and reads one back (tests, dashboards)::
 
     counter = RejectionCounter()
     if counter.record("/petcat/motor_command", err.reason, str(err), now):
@@ -17,12 +17,8 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-from petcat_msgs_py.codec import stamp_from_msg, stamp_to_msg
 from petcat_msgs_py.errors import ContractError
 
 #: Prefix of the per-reason rejection keys: ``rejected/<topic>/<reason>``.
@@ -117,37 +113,13 @@ class RejectionCounter:
         return copy
 
 
-def _format(value: object) -> str:
+def format_value(value: object) -> str:
+    """A diagnostics value as its key/value string."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
         return f"{value:.6g}"
     return str(value)
-
-
-def build_diagnostic_array(
-    name: str,
-    stamp: float,
-    level: Level,
-    message: str,
-    values: Mapping[str, object] | Iterable[tuple[str, object]] = (),
-    rejections: RejectionCounter | None = None,
-    hardware_id: str = "",
-) -> DiagnosticArray:
-    """One DiagnosticStatus named ``name`` (the node) with ``values`` and rejection counts."""
-    items = values.items() if isinstance(values, Mapping) else values
-    status = DiagnosticStatus(
-        level=bytes([int(level)]),
-        name=name,
-        message=message,
-        hardware_id=hardware_id,
-        values=[KeyValue(key=str(k), value=_format(v)) for k, v in items],
-    )
-    if rejections is not None:
-        status.values.extend(KeyValue(key=k, value=v) for k, v in rejections.key_values())
-    msg = DiagnosticArray(status=[status])
-    msg.header.stamp = stamp_to_msg(stamp)
-    return msg
 
 
 @dataclass(frozen=True)
@@ -166,23 +138,3 @@ class StatusReport:
     @property
     def rejected_total(self) -> int:
         return int(self.values.get(REJECTED_TOTAL, "0"))
-
-
-def parse_diagnostic_array(msg: object) -> dict[str, StatusReport]:
-    """DiagnosticArray -> {status name: StatusReport}; raises ContractError if malformed."""
-    try:
-        stamp = stamp_from_msg(msg.header.stamp)
-        statuses = list(msg.status)
-        out = {}
-        for s in statuses:
-            level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
-            out[s.name] = StatusReport(
-                name=s.name,
-                level=Level(level),
-                message=s.message,
-                values={kv.key: kv.value for kv in s.values},
-                stamp=stamp,
-            )
-    except (AttributeError, TypeError, ValueError, IndexError) as exc:
-        raise ContractError(f"diagnostics: not a diagnostic_msgs/DiagnosticArray ({exc})") from None
-    return out

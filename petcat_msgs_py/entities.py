@@ -1,36 +1,30 @@
-"""The tagged scene entities on /petcat/entities (visualization_msgs/MarkerArray, latched).
+"""The tagged scene entities the brain reasons about (plain Python).
 
-One marker per entity, in ``odom``: ``ns`` is the entity name, ``text`` its comma-joined tags
-(``topics.ENTITY_TAGS``), the pose its centre, ``scale`` its full size (twice the half size)
-and the colour its display colour. RViz draws it as is; the brain decodes it back into
-``Entity`` records::
+An ``Entity`` is a named, tagged, axis-aligned box or sphere in ``odom`` (``topics.ENTITY_TAGS``
+names the tags). ``validated_entity`` is the one check of an entity's fields, used by the
+decoder of /petcat/entities (``petcat_msgs_py.ros.entities``) and by anything that builds
+entities from the scene directly::
 
-    msg = encode_entities(petcat_sim.scene.ENTITIES, stamp=0.0)
-    for e in decode_entities(msg):
-        if e.has_tag("soft"): ...
+    for e in by_tag(entities, "soft"): ...
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from visualization_msgs.msg import Marker, MarkerArray
 
-from petcat_msgs_py import topics
-from petcat_msgs_py.codec import MAX_GOAL_DISTANCE, stamp_to_msg
+from petcat_msgs_py import robot, topics
 from petcat_msgs_py.errors import (
     ContractError,
-    FrameError,
     LayoutError,
     RangeError,
     UnknownIdError,
 )
 from petcat_msgs_py.types import as_vector
 
-_SHAPES = {"box": Marker.CUBE, "sphere": Marker.SPHERE}
-_SHAPE_NAMES = {v: k for k, v in _SHAPES.items()}
+SHAPES = ("box", "sphere")
 
 
 @dataclass(frozen=True)
@@ -47,92 +41,46 @@ class Entity:
         return tag in self.tags
 
 
-def _rgba(value: object) -> tuple[float, float, float, float]:
-    parts = value.split() if isinstance(value, str) else list(value)
-    r, g, b, a = (float(p) for p in parts)
-    return r, g, b, a
+def validated_entity(what: str, name: str, tags: Iterable[str], center: object,
+                     size: object, shape: str = "box",
+                     orientation: object = (1.0, 0.0, 0.0, 0.0)) -> Entity:
+    """An ``Entity`` from its fields (``size`` is the full size), or a ContractError subclass
+    naming ``what`` and the problem."""
+    if not name:
+        raise LayoutError(f"{what}: empty name")
+    if shape not in SHAPES:
+        raise LayoutError(f"{what}: shape {shape!r}; entities are one of {SHAPES}")
+    tags = tuple(t.strip() for t in tags if t.strip())
+    if not tags:
+        raise LayoutError(f"{what}: no tags; expected some of {topics.ENTITY_TAGS}")
+    unknown = [t for t in tags if t not in topics.ENTITY_TAGS]
+    if unknown:
+        raise UnknownIdError(
+            f"{what}: unknown tags {unknown}; valid tags are {list(topics.ENTITY_TAGS)}"
+        )
+    center = as_vector(center, 3, f"{what} position")
+    quat = as_vector(orientation, 4, f"{what} orientation")
+    size = as_vector(size, 3, f"{what} scale")
+    if not np.allclose(quat, (1.0, 0.0, 0.0, 0.0), atol=1e-6):
+        raise RangeError(f"{what}: entities are axis-aligned; orientation must be identity")
+    if np.any(size <= 0.0):
+        raise RangeError(f"{what}: scale {size.tolist()} must be positive")
+    limit = robot.MAX_GOAL_DISTANCE
+    if np.abs(center).max() > limit or size.max() > 2.0 * limit:
+        raise RangeError(f"{what}: position {center.tolist()} or scale {size.tolist()} "
+                         f"is beyond {limit:g} m: not a thing in the room")
+    center.setflags(write=False)
+    half = size / 2.0
+    half.setflags(write=False)
+    return Entity(str(name), tags, center, half, shape)
 
 
-def encode_entities(entities: Iterable[object], stamp: float) -> MarkerArray:
-    """Markers for objects with ``name, tags, center, half_size`` and optional ``shape``
-    ("box" | "sphere") and ``rgba`` ("r g b a" or a 4-sequence), e.g. petcat_sim.scene.ENTITIES.
-    An empty iterable gives an empty array (a scene without entities)."""
-    out = MarkerArray()
-    t = stamp_to_msg(stamp)
-    for i, e in enumerate(entities):
-        m = Marker()
-        m.header.frame_id = topics.ODOM_FRAME
-        m.header.stamp = t
-        m.ns = e.name
-        m.id = i
-        m.type = _SHAPES[getattr(e, "shape", "box")]
-        m.action = Marker.ADD
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(c) for c in e.center)
-        m.pose.orientation.w = 1.0
-        m.scale.x, m.scale.y, m.scale.z = (2.0 * float(h) for h in e.half_size)
-        m.color.r, m.color.g, m.color.b, m.color.a = _rgba(getattr(e, "rgba", "0.5 0.5 0.5 1"))
-        m.text = ",".join(e.tags)
-        out.markers.append(m)
-    return out
-
-
-def decode_entities(msg: object) -> list[Entity]:
-    """MarkerArray -> entities; raises a ContractError subclass naming the bad marker.
-
-    DELETEALL markers (RViz's "clear first" idiom) are skipped."""
-    try:
-        markers: Sequence[object] = list(msg.markers)
-    except (AttributeError, TypeError):
-        raise LayoutError("entities: not a visualization_msgs/MarkerArray") from None
-    out: list[Entity] = []
-    seen: set[str] = set()
-    for k, m in enumerate(markers):
-        try:
-            action, frame, name = m.action, m.header.frame_id, str(m.ns)
-            mtype, scale, text = m.type, m.scale, m.text
-            pos, ori = m.pose.position, m.pose.orientation
-        except AttributeError:
-            raise LayoutError(f"entities: marker {k} is not a visualization_msgs/Marker") from None
-        if action == Marker.DELETEALL:
-            continue
-        what = f"entities: marker {k} ({name!r})"
-        if action != Marker.ADD:
-            raise LayoutError(f"{what}: action {action}, expected ADD ({Marker.ADD})")
-        if frame != topics.ODOM_FRAME:
-            raise FrameError(f"{what}: frame_id {frame!r}, expected {topics.ODOM_FRAME!r}")
-        if not name:
-            raise LayoutError(f"{what}: empty ns; the entity name goes in ns")
-        if name in seen:
-            raise LayoutError(f"{what}: entity name {name!r} appears twice")
-        seen.add(name)
-        if mtype not in _SHAPE_NAMES:
-            raise LayoutError(f"{what}: marker type {mtype}; entities are CUBE or SPHERE")
-        tags = tuple(t.strip() for t in str(text).split(",") if t.strip())
-        if not tags:
-            raise LayoutError(f"{what}: no tags in text; expected some of {topics.ENTITY_TAGS}")
-        unknown = [t for t in tags if t not in topics.ENTITY_TAGS]
-        if unknown:
-            raise UnknownIdError(
-                f"{what}: unknown tags {unknown}; valid tags are {list(topics.ENTITY_TAGS)}"
-            )
-        try:
-            center = as_vector([pos.x, pos.y, pos.z], 3, f"{what} position")
-            quat = as_vector([ori.w, ori.x, ori.y, ori.z], 4, f"{what} orientation")
-            size = as_vector([scale.x, scale.y, scale.z], 3, f"{what} scale")
-        except AttributeError:
-            raise LayoutError(f"{what}: pose or scale is malformed") from None
-        if not np.allclose(quat, (1.0, 0.0, 0.0, 0.0), atol=1e-6):
-            raise RangeError(f"{what}: entities are axis-aligned; orientation must be identity")
-        if np.any(size <= 0.0):
-            raise RangeError(f"{what}: scale {size.tolist()} must be positive")
-        if np.abs(center).max() > MAX_GOAL_DISTANCE or size.max() > 2.0 * MAX_GOAL_DISTANCE:
-            raise RangeError(f"{what}: position {center.tolist()} or scale {size.tolist()} "
-                             f"is beyond {MAX_GOAL_DISTANCE:g} m: not a thing in the room")
-        center.setflags(write=False)
-        half = size / 2.0
-        half.setflags(write=False)
-        out.append(Entity(name, tags, center, half, _SHAPE_NAMES[mtype]))
-    return out
+def entity_of(thing: object) -> Entity:
+    """The ``Entity`` of an object with ``name, tags, center, half_size`` and optional
+    ``shape`` (e.g. ``petcat_sim.scene.ENTITIES``): what its marker decodes to."""
+    size = 2.0 * np.asarray(thing.half_size, dtype=np.float64)
+    return validated_entity(f"entity {thing.name!r}", thing.name, thing.tags, thing.center,
+                            size, getattr(thing, "shape", "box"))
 
 
 def by_tag(entities: Iterable[Entity], tag: str) -> list[Entity]:
@@ -142,4 +90,4 @@ def by_tag(entities: Iterable[Entity], tag: str) -> list[Entity]:
     return [e for e in entities if e.has_tag(tag)]
 
 
-__all__ = ["ContractError", "Entity", "by_tag", "decode_entities", "encode_entities"]
+__all__ = ["ContractError", "Entity", "by_tag", "entity_of", "validated_entity"]

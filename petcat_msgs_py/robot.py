@@ -97,5 +97,7 @@ def leg_joint_index(leg: str, kind: str) -> int:
     """Index of one joint in JOINT_NAMES, e.g. leg_joint_index("RL", "calf") == 11."""
     return JOINT_NAMES.index(f"{leg}_{kind}_joint")
 
+#: Goals, play targets and entities farther than this from odom (m) are not in the room.
+MAX_GOAL_DISTANCE = 100.0
 #: /cmd_vel limits |vx, vy, wz| (m/s, m/s, rad/s): the walk policy's command range.
 MAX_CMD_VEL = np.array([1.5, 1.0, 1.5])

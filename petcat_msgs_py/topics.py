@@ -1,6 +1,6 @@
 """Topic names, message types, frames and QoS kinds of the robot contract (docs/contract.md).
 
-Plain data, no rclpy import: ``petcat_msgs_py.qos`` turns the QoS kinds into rclpy profiles.
+Plain data, no rclpy import: ``petcat_msgs_py.ros.qos`` turns the QoS kinds into rclpy profiles.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ MOTOR_COLUMNS_LABEL = "q,dq,kp,kd,tau"
 class Topic:
     name: str
     msg_type: str  # "package/Message"
-    qos: str  # a key of petcat_msgs_py.qos.PROFILES
+    qos: str  # a key of petcat_msgs_py.ros.qos.PROFILES
     publisher: str
     subscribers: str
 

@@ -1,6 +1,6 @@
 """Plain-Python contract types (no rclpy): commands, robot state, mood, skill ids, modes.
 
-These are what the cores, training envs and tests use. ``petcat_msgs_py.codec`` converts
+These are what the cores, training envs and tests use. ``petcat_msgs_py.ros.codec`` converts
 them to and from the standard ROS messages of docs/contract.md.
 """
 

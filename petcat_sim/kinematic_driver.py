@@ -41,9 +41,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from petcat_msgs_py import codec, qos, robot, topics
-from petcat_msgs_py.diagnostics import Level, RejectionCounter, build_diagnostic_array
+from petcat_msgs_py import robot, topics
+from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.ros import codec, qos
+from petcat_msgs_py.ros.diagnostics import build_diagnostic_array
 from petcat_msgs_py.types import (
     BaseSample,
     ImuSample,
@@ -331,7 +333,7 @@ class KinematicDriverNode(Node):
             line = self.robot.on_rejected(topics.MOTOR_COMMAND, err, now)
             if line:
                 self.get_logger().warning(
-                    f"{line}. Build commands with petcat_msgs_py.codec.encode_motor_command.")
+                    f"{line}. Build commands with petcat_msgs_py.ros.codec.encode_motor_command.")
             return
         except Exception as exc:  # a malformed message never takes the driver down
             line = self.robot.on_rejected(topics.MOTOR_COMMAND,
@@ -375,7 +377,7 @@ def main(args: list[str] | None = None) -> int:
     """Run the driver until its duration elapses or it is interrupted; exit status."""
     from rclpy.experimental import EventsExecutor
 
-    from petcat_msgs_py.transport import use_loopback_transport
+    from petcat_runtime.transport import use_loopback_transport
 
     use_loopback_transport()
     rclpy.init(args=args)

@@ -34,16 +34,17 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from petcat_msgs_py import qos, robot, topics
-from petcat_msgs_py.codec import decode_motor_command
-from petcat_msgs_py.diagnostics import build_diagnostic_array
-from petcat_msgs_py.entities import encode_entities
+from petcat_msgs_py import robot, topics
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.params import ConfigError
-from petcat_msgs_py.realtime import apply_realtime_priority
-from petcat_msgs_py.ros_main import run_node
-from petcat_msgs_py.ros_params import declare_parameters, log_scheduling
+from petcat_msgs_py.ros import qos
+from petcat_msgs_py.ros.codec import decode_motor_command
+from petcat_msgs_py.ros.diagnostics import build_diagnostic_array
+from petcat_msgs_py.ros.entities import encode_entities
 from petcat_msgs_py.types import RobotState
+from petcat_runtime.params import ConfigError
+from petcat_runtime.realtime import apply_realtime_priority
+from petcat_runtime.ros_node import run_node
+from petcat_runtime.ros_params import declare_parameters, log_scheduling
 from petcat_sim import scene as scene_mod
 from petcat_sim.runner import SimConfig, SimRunner
 
@@ -67,7 +68,7 @@ def _array_view(msg: object, field: str, n: int) -> np.ndarray:
 class StateMessages:
     """Reused /joint_states, /imu/data, /odom and /clock messages filled in place.
 
-    Equivalent to ``petcat_msgs_py.codec.encode_robot_state`` (tests check it decodes back
+    Equivalent to ``petcat_msgs_py.ros.codec.encode_robot_state`` (tests check it decodes back
     with the codec) but allocation-free: at 250 Hz x 4 topics the codec's per-message
     construction and list conversion cost a noticeable share of a core in Python.
     """
@@ -252,7 +253,7 @@ class SimNode(Node):
             line = self.runner.on_rejected(topics.MOTOR_COMMAND, err)
             if line:
                 self.get_logger().warning(
-                    f"{line}. Build commands with petcat_msgs_py.codec.encode_motor_command.")
+                    f"{line}. Build commands with petcat_msgs_py.ros.codec.encode_motor_command.")
             return
         except Exception as exc:  # never let a malformed message take the node down
             err = ContractError(f"could not decode: {exc!r}")

@@ -38,9 +38,9 @@ import numpy as np
 from petcat_msgs_py import robot, topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.params import ParameterTable, param
-from petcat_msgs_py.realtime import realtime_priority_param
 from petcat_msgs_py.types import MotorCommand, RobotState
+from petcat_runtime.params import ParameterTable, param
+from petcat_runtime.realtime import realtime_priority_param
 from petcat_sim.physics import PhysicsCore
 
 CLOCK_MODES = ("realtime", "lockstep")

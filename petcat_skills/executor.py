@@ -53,10 +53,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
 from petcat_msgs_py.errors import ContractError, NonFiniteError
 from petcat_msgs_py.types import DAMPING_SKILL as DAMPING
 from petcat_msgs_py.types import Mode, MotorCommand, RobotState, SkillId, as_vector
+from petcat_runtime import manifest
 from petcat_skills import fall, keyframes
 from petcat_skills.params import DECISION_TIMEOUT, WALK_VELOCITY_SOURCES
 from petcat_skills.policy import LoadedPolicy, PolicyFormatError, load_policy

@@ -37,14 +37,16 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, String, UInt8
 from std_srvs.srv import Trigger
 
-from petcat_msgs_py import codec, manifest, qos, robot, topics
-from petcat_msgs_py.diagnostics import build_diagnostic_array
+from petcat_msgs_py import robot, topics
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.realtime import apply_realtime_priority
-from petcat_msgs_py.ros_main import run_node
-from petcat_msgs_py.ros_params import declare_parameters, log_scheduling
-from petcat_msgs_py.ros_subscriptions import subscribe_checked
+from petcat_msgs_py.ros import codec, qos
+from petcat_msgs_py.ros.diagnostics import build_diagnostic_array
+from petcat_msgs_py.ros.subscriptions import subscribe_checked
 from petcat_msgs_py.types import MotorCommand
+from petcat_runtime import manifest
+from petcat_runtime.realtime import apply_realtime_priority
+from petcat_runtime.ros_node import run_node
+from petcat_runtime.ros_params import declare_parameters, log_scheduling
 from petcat_skills.executor import SkillExecutorCore
 from petcat_skills.params import ExecutorConfig
 from petcat_skills.runner import STATE_TOPICS, ExecutorRunner

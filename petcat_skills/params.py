@@ -1,8 +1,8 @@
 """The skill executor node's parameters (no rclpy): one place for each name, default,
 description and valid range, validated before the node uses them.
 
-A ``petcat_msgs_py.params.ParameterTable``: the node declares it with
-``petcat_msgs_py.ros_params.declare_parameters``, and ``ExecutorConfig.from_values`` raises
+A ``petcat_runtime.params.ParameterTable``: the node declares it with
+``petcat_runtime.ros_params.declare_parameters``, and ``ExecutorConfig.from_values`` raises
 ``ConfigError`` naming the parameter, the bad value and what is valid.
 """
 
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from petcat_msgs_py import robot
-from petcat_msgs_py.params import ConfigError, ParameterTable, param
-from petcat_msgs_py.realtime import realtime_priority_param
 from petcat_msgs_py.types import SkillId
+from petcat_runtime.params import ConfigError, ParameterTable, param
+from petcat_runtime.realtime import realtime_priority_param
 
 #: realtime: tick on fresh state at control_rate_hz; lockstep: one tick per state message;
 #: auto: lockstep when the robot republishes one state unchanged, realtime when it advances.

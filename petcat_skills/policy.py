@@ -16,7 +16,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
+from petcat_runtime import manifest
 from petcat_skills.observation import PROPRIO_LAYOUT, ActionDecoder
 
 METADATA_FILE = "petcat_policy.json"

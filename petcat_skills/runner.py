@@ -39,8 +39,8 @@ import numpy as np
 from petcat_msgs_py import topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
-from petcat_msgs_py.log import Log, Throttle
 from petcat_msgs_py.types import MotorCommand, RobotState, SkillId
+from petcat_runtime.log import Log, Throttle
 from petcat_skills.executor import ExecutorOutput, SkillExecutorCore
 from petcat_skills.params import NOMINAL_RATE_HZ, ExecutorConfig
 
@@ -56,13 +56,13 @@ WARNING_PERIOD = 5.0
 _FIX = {
     topics.SKILL: "request ignored, the active skill continues",
     topics.GOAL: "goal ignored; publish a finite geometry_msgs/PointStamped in frame 'odom' "
-                 "(petcat_msgs_py.codec.encode_point)",
+                 "(petcat_msgs_py.ros.codec.encode_point)",
     topics.CMD_VEL: "ignored; publish a finite geometry_msgs/Twist within the walk policy's "
-                    "range |vx, vy, wz| <= MAX_CMD_VEL (petcat_msgs_py.codec)",
+                    "range |vx, vy, wz| <= MAX_CMD_VEL (petcat_msgs_py.ros.codec)",
     topics.MODE: "mode ignored",
 }
 _STATE_FIX = ("state ignored; the robot driver must publish the contract's /joint_states, "
-              "/imu/data and /odom (petcat_msgs_py.codec.encode_robot_state)")
+              "/imu/data and /odom (petcat_msgs_py.ros.codec.encode_robot_state)")
 
 
 class ExecutorSink(Protocol):

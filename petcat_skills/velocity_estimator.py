@@ -23,8 +23,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
 from petcat_msgs_py.types import RobotState
+from petcat_runtime import manifest
 
 METADATA_FILE = "petcat_velocity_estimator.json"
 FORMAT = "petcat-velocity-estimator/1"

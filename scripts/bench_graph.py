@@ -38,12 +38,11 @@ import time
 import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
 from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
-from petcat_msgs_py.realtime import apply_realtime_priority  # noqa: E402
+from petcat_runtime.realtime import apply_realtime_priority  # noqa: E402
+from petcat_tools import measure  # noqa: E402
 
 CONTROL_PERIOD_NS = 20_000_000
 #: how each supervised process is recognised from its command line
@@ -126,7 +125,8 @@ def run(args: argparse.Namespace) -> dict[str, object]:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, String
 
-    from petcat_msgs_py import codec, qos, topics
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import codec, qos
     from petcat_skills.runner import peek_stamp_ns
 
     domain = measure.use_private_ros_domain(20, 70)

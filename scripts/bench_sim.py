@@ -28,14 +28,13 @@ import time
 from dataclasses import asdict, dataclass
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
 from petcat_msgs_py import robot  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
+from petcat_tools import measure  # noqa: E402
 
 HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
 
@@ -93,9 +92,10 @@ def bench_node(seconds: float, state_rate_hz: float) -> dict[str, object]:
     from sensor_msgs.msg import Imu, JointState
     from std_msgs.msg import Float64MultiArray
 
-    from petcat_msgs_py import qos, topics
-    from petcat_msgs_py.codec import encode_motor_command
-    from petcat_msgs_py.diagnostics import parse_diagnostic_array
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import qos
+    from petcat_msgs_py.ros.codec import encode_motor_command
+    from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array
 
     measure.use_private_ros_domain(60, 30)
     sim = subprocess.Popen(

@@ -37,11 +37,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from bringup import measure  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
+from petcat_tools import measure  # noqa: E402
 
 TICK_NS = 20_000_000
 
@@ -93,8 +92,9 @@ def run(args: Args) -> dict[str, object]:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from petcat_msgs_py import qos, topics
-    from petcat_msgs_py.diagnostics import parse_diagnostic_array
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import qos
+    from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array
     from petcat_skills.node import NODE_NAME
     from petcat_skills.runner import peek_stamp_ns
 

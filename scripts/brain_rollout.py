@@ -28,7 +28,7 @@ import torch
 from petcat_brain import rollout
 from petcat_brain.brain_core import BRAIN_MODEL, POLICY_KINDS, load_policy
 from petcat_brain.installed import installed_skills
-from petcat_msgs_py import manifest
+from petcat_runtime import manifest
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

@@ -25,7 +25,7 @@ from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnvConfig
 from petcat_brain.evaluate import evaluate, format_table, load_icm, summarize, trained_skills
 from petcat_brain.installed import installed_skills
-from petcat_msgs_py import manifest
+from petcat_runtime import manifest
 
 
 def main(argv: list[str] | None = None) -> int:

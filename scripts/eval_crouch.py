@@ -21,14 +21,12 @@ from __future__ import annotations
 
 import json
 import pathlib
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from petcat_msgs_py import manifest  # noqa: E402
+from petcat_runtime import manifest  # noqa: E402
 from petcat_sim.physics_shift import PHYSICS_CHOICES  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.crouch import env as crouch_env  # noqa: E402

@@ -28,7 +28,6 @@ import time
 import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 os.environ.setdefault("ROS_DOMAIN_ID", "57")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -41,8 +40,10 @@ from std_msgs.msg import String, UInt8  # noqa: E402
 
 from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
-from petcat_msgs_py import codec, manifest, qos, topics  # noqa: E402
+from petcat_msgs_py import topics  # noqa: E402
+from petcat_msgs_py.ros import codec, qos  # noqa: E402
 from petcat_msgs_py.types import GET_UP_SKILL, Mode, SkillId, quat_to_matrix  # noqa: E402
+from petcat_runtime import manifest  # noqa: E402
 from petcat_skills.fall import FALLEN_GRAVITY_Z  # noqa: E402
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE, WALK_SPEED  # noqa: E402
 

@@ -27,7 +27,6 @@ import time
 from dataclasses import asdict, dataclass, field
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from petcat_sim.physics_shift import PHYSICS_CHOICES  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402

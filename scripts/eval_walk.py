@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import torch
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from petcat_msgs_py import manifest, robot  # noqa: E402
+from petcat_msgs_py import robot  # noqa: E402
+from petcat_runtime import manifest  # noqa: E402
 from petcat_sim.physics_shift import PHYSICS_CHOICES, PhysicsShift  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy, load_policy_file  # noqa: E402

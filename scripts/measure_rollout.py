@@ -24,10 +24,9 @@ import sys
 import time
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from bringup import measure, rollout_report  # noqa: E402
 from bringup.child import stop_processes  # noqa: E402
+from petcat_tools import measure, rollout_report  # noqa: E402
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -54,7 +53,8 @@ def run_graph(args: argparse.Namespace, mcap: pathlib.Path) -> dict[str, object]
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
-    from petcat_msgs_py import codec, qos, topics
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import codec, qos
 
     domain = measure.use_private_ros_domain(20, 70)
     log_dir = args.out_dir / "logs"

@@ -37,9 +37,8 @@ import numpy as np
 import torch
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from petcat_msgs_py import manifest  # noqa: E402
+from petcat_runtime import manifest  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
 from petcat_skills.policy import load_policy_file  # noqa: E402
 from petcat_skills.walk import command_map as cmap  # noqa: E402

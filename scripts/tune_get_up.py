@@ -37,12 +37,10 @@ import cma
 import numpy as np
 from tqdm import tqdm
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from eval_skills import eval_get_up_once  # noqa: E402
-
 from petcat_msgs_py import robot  # noqa: E402
 from petcat_skills import keyframes  # noqa: E402
 from petcat_skills.cli import parse_dataclass_args  # noqa: E402
+from petcat_skills.evaluate import eval_get_up_once  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
 from petcat_skills.rig import SkillRig  # noqa: E402
 

@@ -16,7 +16,6 @@ import pathlib
 import sys
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from bringup.node_config import DEFAULT_PATH, render_default  # noqa: E402
 

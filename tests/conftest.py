@@ -8,13 +8,11 @@ from __future__ import annotations
 
 import os
 import pathlib
-import sys
 
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))  # bringup/ is not an installed package
-from bringup.measure import use_private_ros_domain  # noqa: E402
+from petcat_tools.measure import use_private_ros_domain  # noqa: E402
 
 # Set before anything imports rclpy; child processes inherit it. Leased, so two test
 # sessions (or a test session and a benchmark) on one machine never share a domain.

@@ -5,13 +5,10 @@ from __future__ import annotations
 
 import collections
 import pathlib
-import sys
 import time
 from collections.abc import Callable
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:
-    sys.path.insert(0, str(REPO))  # bringup/ is not an installed package
 
 from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 
@@ -32,7 +29,8 @@ class TopicProbe:
         from rclpy.experimental import EventsExecutor
         from std_msgs.msg import Float64MultiArray
 
-        from petcat_msgs_py import qos, topics
+        from petcat_msgs_py import topics
+        from petcat_msgs_py.ros import qos
 
         self.child = child
         self.node = rclpy.create_node(node_name, context=context)
@@ -45,7 +43,7 @@ class TopicProbe:
 
     def subscribe(self, topic: str, msg_type: type, profile: object = None) -> None:
         """Record ``topic`` (QoS: the contract's profile for it unless given)."""
-        from petcat_msgs_py import qos
+        from petcat_msgs_py.ros import qos
 
         profile = profile if profile is not None else qos.for_topic(topic)
 
@@ -81,7 +79,7 @@ class TopicProbe:
         self.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "time", every)
 
     def send(self, cmd: object) -> None:
-        from petcat_msgs_py.codec import encode_motor_command
+        from petcat_msgs_py.ros.codec import encode_motor_command
 
         self.command_pub.publish(encode_motor_command(cmd))
         self.commands_sent += 1
@@ -132,7 +130,8 @@ def bad_motor_commands(good: object) -> dict[str, object]:
 
     import numpy as np
 
-    from petcat_msgs_py import codec, robot, topics
+    from petcat_msgs_py import robot, topics
+    from petcat_msgs_py.ros import codec
     from petcat_msgs_py.types import MotorCommand
 
     def valid():

@@ -43,8 +43,8 @@ from petcat_brain.rewards import (
     r_hold,
     r_play,
 )
-from petcat_msgs_py import manifest
 from petcat_msgs_py.types import BaseSample, Mode, SkillId
+from petcat_runtime import manifest
 
 torch.set_num_threads(1)
 

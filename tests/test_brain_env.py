@@ -20,8 +20,9 @@ from petcat_brain.installed import installed_skills, mask_uninstalled
 from petcat_brain.mood import reward_weights_of
 from petcat_brain.observation import OBS_DIM, ObservationInputs, build_brain_observation
 from petcat_brain.rewards import HOLD_BONUS
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, SkillId
+from petcat_runtime import manifest
 
 torch.set_num_threads(1)
 TICK = robot.CONTROL_DT

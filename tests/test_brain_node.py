@@ -30,8 +30,10 @@ from std_msgs.msg import Float32MultiArray, String, UInt8  # noqa: E402
 
 from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S  # noqa: E402
 from petcat_brain.node import BrainNode, ConfigError  # noqa: E402
-from petcat_msgs_py import codec, qos, topics  # noqa: E402
-from petcat_msgs_py.diagnostics import Level, parse_diagnostic_array  # noqa: E402
+from petcat_msgs_py import topics  # noqa: E402
+from petcat_msgs_py.diagnostics import Level  # noqa: E402
+from petcat_msgs_py.ros import codec, qos  # noqa: E402
+from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array  # noqa: E402
 from petcat_msgs_py.types import BaseSample, Mode, RobotState, SkillId  # noqa: E402
 
 pytestmark = pytest.mark.ros

@@ -23,7 +23,8 @@ pytest.importorskip("rclpy")
 from helpers import REPO  # noqa: E402
 
 from bringup.child import stop_processes  # noqa: E402
-from petcat_msgs_py import qos, topics  # noqa: E402
+from petcat_msgs_py import topics  # noqa: E402
+from petcat_msgs_py.ros import qos  # noqa: E402
 
 #: Seconds run_all gets after SIGINT (it stops its nodes first), then SIGTERM, SIGKILL.
 RUN_ALL_GRACE = (10.0, 3.0, 3.0)

@@ -20,7 +20,7 @@ from bringup import node_config
 from bringup.child import stop_processes
 from bringup.node_config import DEFAULT_PATH, NODE_TABLES, RUN_ALL_FLAGS, render_default
 from petcat_brain.params import BrainParams
-from petcat_msgs_py.params import ConfigError
+from petcat_runtime.params import ConfigError
 from petcat_sim.runner import SimConfig
 from petcat_skills.params import ExecutorConfig
 
@@ -179,7 +179,8 @@ def test_config_overrides_reach_the_running_nodes(tmp_path, ros_context):
     from rclpy.parameter_client import AsyncParameterClient
     from std_msgs.msg import String
 
-    from petcat_msgs_py import qos, topics
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import qos
 
     config = tmp_path / "override.yaml"
     config.write_text(yaml.safe_dump(_file(petcat_sim={"state_rate_hz": 50.0},

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from petcat_msgs_py import MotorCommand, RobotState, SkillId, codec, errors, qos, robot, topics
+from petcat_msgs_py import MotorCommand, RobotState, SkillId, errors, robot, topics
+from petcat_msgs_py.ros import codec, qos
 from petcat_msgs_py.types import (
     BaseSample,
     ImuSample,

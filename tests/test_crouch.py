@@ -12,8 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, SkillId
+from petcat_runtime import manifest
 from petcat_sim.physics import PhysicsCore
 from petcat_skills.crouch import env as crouch_env
 from petcat_skills.crouch import evaluate as crouch_eval

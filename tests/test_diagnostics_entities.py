@@ -13,13 +13,8 @@ pytest.importorskip("diagnostic_msgs")
 from visualization_msgs.msg import Marker  # noqa: E402
 
 from petcat_msgs_py import topics  # noqa: E402
-from petcat_msgs_py.diagnostics import (  # noqa: E402
-    Level,
-    RejectionCounter,
-    build_diagnostic_array,
-    parse_diagnostic_array,
-)
-from petcat_msgs_py.entities import by_tag, decode_entities, encode_entities  # noqa: E402
+from petcat_msgs_py.diagnostics import Level, RejectionCounter  # noqa: E402
+from petcat_msgs_py.entities import by_tag  # noqa: E402
 from petcat_msgs_py.errors import (  # noqa: E402
     ContractError,
     FrameError,
@@ -27,6 +22,11 @@ from petcat_msgs_py.errors import (  # noqa: E402
     RangeError,
     UnknownIdError,
 )
+from petcat_msgs_py.ros.diagnostics import (  # noqa: E402
+    build_diagnostic_array,
+    parse_diagnostic_array,
+)
+from petcat_msgs_py.ros.entities import decode_entities, encode_entities  # noqa: E402
 from petcat_sim import scene  # noqa: E402
 
 CMD = topics.MOTOR_COMMAND
@@ -151,3 +151,14 @@ def test_decode_rejects_bad_markers(mutate, error, needle):
 def test_decode_rejects_a_non_marker_array():
     with pytest.raises(LayoutError):
         decode_entities(object())
+
+
+def test_the_brains_default_entities_equal_the_markers_the_sim_publishes() -> None:
+    from petcat_brain.decision import default_entities
+
+    decoded = decode_entities(encode_entities(scene.ENTITIES, stamp=0.0))
+    plain = default_entities()
+    assert [e.name for e in plain] == [e.name for e in decoded]
+    for a, b in zip(plain, decoded, strict=True):
+        assert a.tags == b.tags and a.shape == b.shape
+        assert np.array_equal(a.center, b.center) and np.array_equal(a.half_size, b.half_size)

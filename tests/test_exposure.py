@@ -19,11 +19,10 @@ import sys
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from bringup import run_all  # noqa: E402
 from bringup.supervisor import NodeSpec  # noqa: E402
-from petcat_msgs_py import transport  # noqa: E402
+from petcat_runtime import transport  # noqa: E402
 
 ROS_DEFAULT_DOMAIN_ID = "0"
 

@@ -10,22 +10,16 @@ is the whole graph, with the time to damping measured.
 from __future__ import annotations
 
 import signal
-import sys
 import time
 
 import numpy as np
 import pytest
-from helpers import REPO, call_resending
+from helpers import call_resending
 from test_executor_core import FakePolicy, standing_loop
 
-sys.path.insert(0, str(REPO / "scripts"))
-
-import fault_inject  # noqa: E402
-import soak  # noqa: E402
-
-from bringup import faults  # noqa: E402
-from petcat_msgs_py import codec, robot  # noqa: E402
+from petcat_msgs_py import robot  # noqa: E402
 from petcat_msgs_py.diagnostics import Level  # noqa: E402
+from petcat_msgs_py.ros import codec  # noqa: E402
 from petcat_msgs_py.types import MotorCommand, SkillId  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
 from petcat_skills.executor import (  # noqa: E402
@@ -36,6 +30,11 @@ from petcat_skills.executor import (  # noqa: E402
     is_folded,
 )
 from petcat_skills.params import ExecutorConfig  # noqa: E402
+from petcat_tools import (
+    fault_inject,
+    faults,  # noqa: E402
+    soak,
+)
 
 # --------------------------------------------------------------------------- the core
 

@@ -1,6 +1,6 @@
 """Bad input never gets in and never takes a node down (issue 8, item 2).
 
-- 10,000 seeded faults per fuzzed topic (``petcat_msgs_py.fuzz``) straight into what the
+- 10,000 seeded faults per fuzzed topic (``petcat_tools.fuzz``) straight into what the
   receiving node runs on them: the codec decoders and the executor core's input checks.
   Each must raise a ContractError with the reason the fault is tagged with (the node counts
   it on /diagnostics under that reason); none may be accepted, none may raise anything else.
@@ -29,11 +29,13 @@ pytest.importorskip("rclpy")
 
 from rclpy.serialization import deserialize_message  # noqa: E402
 
-from petcat_msgs_py import codec, errors, fuzz, topics  # noqa: E402
-from petcat_msgs_py.entities import decode_entities  # noqa: E402
+from petcat_msgs_py import errors, topics  # noqa: E402
 from petcat_msgs_py.errors import ContractError  # noqa: E402
+from petcat_msgs_py.ros import codec  # noqa: E402
+from petcat_msgs_py.ros.entities import decode_entities  # noqa: E402
 from petcat_msgs_py.types import RobotState  # noqa: E402
 from petcat_skills.executor import SkillExecutorCore  # noqa: E402
+from petcat_tools import fuzz  # noqa: E402
 
 PER_TOPIC = 10_000
 REASONS = {cls.reason for cls in (errors.ContractError, *errors.ContractError.__subclasses__())}

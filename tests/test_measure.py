@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from bringup import measure
+from petcat_tools import measure
 
 
 def test_percentiles_of_samples_and_of_none():

@@ -29,8 +29,9 @@ import numpy as np
 import pytest
 from helpers import REPO
 
-from petcat_msgs_py import fuzz, manifest
-from petcat_msgs_py.manifest import ModelIntegrityError
+from petcat_runtime import manifest
+from petcat_runtime.manifest import ModelIntegrityError
+from petcat_tools import fuzz
 
 MODELS = ("brain.zip", "brain_icm.pt", "walk.pt", "crouch.pt", "velocity_estimator.pt")
 DAMAGES = ("flipped_byte", "truncated", "padded", "missing", "unlisted")

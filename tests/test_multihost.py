@@ -37,7 +37,6 @@ from dataclasses import dataclass
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
 
@@ -330,7 +329,7 @@ def test_a_sender_on_the_other_host_cannot_reach_a_default_graph(hosts, tmp_path
 
 
 def test_the_cat_walks_on_commands_from_the_other_host(hosts, tmp_path):
-    from petcat_msgs_py.manifest import ModelIntegrityError, verified_path
+    from petcat_runtime.manifest import ModelIntegrityError, verified_path
 
     try:
         verified_path("walk.pt")
@@ -382,8 +381,9 @@ def probe_main(argv: list[str]) -> int:
     from std_msgs.msg import String, UInt8
     from std_srvs.srv import Trigger
 
-    from petcat_msgs_py import codec, qos, topics
-    from petcat_msgs_py.diagnostics import parse_diagnostic_array
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import codec, qos
+    from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array
     from petcat_msgs_py.types import SkillId
 
     rclpy.init()
@@ -517,7 +517,8 @@ def inject_main(argv: list[str]) -> int:
     from geometry_msgs.msg import Twist
     from std_msgs.msg import UInt8
 
-    from petcat_msgs_py import codec, qos, topics
+    from petcat_msgs_py import topics
+    from petcat_msgs_py.ros import codec, qos
     from petcat_msgs_py.types import SkillId
 
     rclpy.init()

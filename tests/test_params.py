@@ -1,5 +1,5 @@
-"""petcat_msgs_py.params (the one parameter-table implementation) and the descriptors
-petcat_msgs_py.ros_params builds from it."""
+"""petcat_runtime.params (the one parameter-table implementation) and the descriptors
+petcat_runtime.ros_params builds from it."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from petcat_brain.params import BrainParams
-from petcat_msgs_py.params import ConfigError
+from petcat_runtime.params import ConfigError
 from petcat_sim.runner import SimConfig
 from petcat_skills.params import ExecutorConfig
 
@@ -74,7 +74,7 @@ def test_ros_descriptors_are_built_from_the_specs():
     pytest.importorskip("rclpy")
     from rcl_interfaces.msg import ParameterType
 
-    from petcat_msgs_py.ros_params import descriptor
+    from petcat_runtime.ros_params import descriptor
 
     d = descriptor(SimConfig.spec("state_rate_hz"))
     assert d.type == ParameterType.PARAMETER_DOUBLE and d.read_only

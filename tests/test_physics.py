@@ -166,7 +166,7 @@ def test_robot_holds_its_initial_pose_until_the_first_command(core) -> None:
 def test_state_stamps_stay_on_the_physics_step_grid_for_hours():
     """MuJoCo's time is a float sum of timesteps; the stamps must not drift off the grid
     (20 ms tick states 1 ns off were missed by the benchmarks after ~400 s)."""
-    from petcat_msgs_py import codec
+    from petcat_msgs_py.ros import codec
 
     core = PhysicsCore(scene="flat", seed=0)
     drifted = 0.0

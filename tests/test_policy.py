@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from petcat_msgs_py import manifest
+from petcat_runtime import manifest
 from petcat_skills.policy import (
     METADATA_FILE,
     PolicyFormatError,

@@ -16,12 +16,12 @@ import time
 import pytest
 
 from bringup import run_all
-from petcat_msgs_py import realtime
-from petcat_msgs_py.realtime import MAX_PRIORITY, apply_realtime_priority
+from petcat_runtime import realtime
+from petcat_runtime.realtime import MAX_PRIORITY, apply_realtime_priority
 
 PROBE = textwrap.dedent("""
     import os, threading, time
-    from petcat_msgs_py.realtime import apply_realtime_priority
+    from petcat_runtime.realtime import apply_realtime_priority
     early = threading.Thread(target=time.sleep, args=(2,), daemon=True)
     early.start()
     result = apply_realtime_priority(7)

@@ -8,7 +8,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from bringup.record import McapRecorder, message_definition
-from petcat_msgs_py import MotorCommand, codec, qos, robot, topics
+from petcat_msgs_py import MotorCommand, robot, topics
+from petcat_msgs_py.ros import codec, qos
 
 mcap_ros2_reader = pytest.importorskip("mcap_ros2.reader", reason="mcap-ros2-support (dev extra)")
 

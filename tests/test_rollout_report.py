@@ -7,8 +7,8 @@ import math
 import pytest
 
 from bringup.record import message_definition, schema_name
-from bringup.rollout_report import analyse, load_recording, plot_timeline, table_markdown
 from petcat_msgs_py import topics
+from petcat_tools.rollout_report import analyse, load_recording, plot_timeline, table_markdown
 
 BASE_NS = 1_000_000_000_000
 MODES = [(0.0, "RESTING"), (8.0, "STALKING"), (17.0, "RESTING")]
@@ -21,7 +21,8 @@ LIMP_FOLDED = (6.0, 7.0)  # the same targets with kp 0: no position term, not co
 def _command(t: float):
     import numpy as np
 
-    from petcat_msgs_py import codec, robot
+    from petcat_msgs_py import robot
+    from petcat_msgs_py.ros import codec
     from petcat_msgs_py.types import MotorCommand
 
     q = robot.HOME_POSE.copy()

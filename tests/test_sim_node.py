@@ -34,13 +34,10 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from petcat_msgs_py import robot, topics  # noqa: E402
-from petcat_msgs_py.codec import (  # noqa: E402
-    decode_point,
-    decode_robot_state,
-    stamp_from_msg,
-)
-from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
-from petcat_msgs_py.entities import decode_entities  # noqa: E402
+from petcat_msgs_py.diagnostics import Level, StatusReport  # noqa: E402
+from petcat_msgs_py.ros.codec import decode_point, decode_robot_state, stamp_from_msg  # noqa: E402
+from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array  # noqa: E402
+from petcat_msgs_py.ros.entities import decode_entities  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 from petcat_sim import scene  # noqa: E402
 

@@ -12,8 +12,8 @@ import pytest
 from petcat_msgs_py import robot
 from petcat_msgs_py.diagnostics import Level
 from petcat_msgs_py.errors import NonFiniteError, RangeError
-from petcat_msgs_py.params import ConfigError
 from petcat_msgs_py.types import MotorCommand
+from petcat_runtime.params import ConfigError
 from petcat_sim.runner import SimConfig, SimRunner
 
 HOLD = MotorCommand.create(q=robot.HOME_POSE, kp=robot.TEACHER_KP, kd=0.5)
@@ -204,7 +204,7 @@ def test_every_parameter_has_a_doc_and_a_range_or_choices():
 
 def test_reused_state_messages_match_the_codec():
     pytest.importorskip("rclpy")
-    from petcat_msgs_py.codec import decode_robot_state, encode_robot_state
+    from petcat_msgs_py.ros.codec import decode_robot_state, encode_robot_state
     from petcat_sim.node import StateMessages
 
     runner, _, _ = make()

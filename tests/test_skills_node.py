@@ -34,9 +34,12 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String, UInt8  # noqa: E402
 
-from petcat_msgs_py import codec, manifest, qos, robot, topics  # noqa: E402
-from petcat_msgs_py.diagnostics import Level, StatusReport, parse_diagnostic_array  # noqa: E402
+from petcat_msgs_py import robot, topics  # noqa: E402
+from petcat_msgs_py.diagnostics import Level, StatusReport  # noqa: E402
+from petcat_msgs_py.ros import codec, qos  # noqa: E402
+from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array  # noqa: E402
 from petcat_msgs_py.types import Mode, SkillId  # noqa: E402
+from petcat_runtime import manifest  # noqa: E402
 from petcat_sim.physics import PhysicsCore  # noqa: E402
 from petcat_skills.node import NODE_NAME, STATE_MESSAGES, SkillExecutorNode  # noqa: E402
 from petcat_skills.params import ConfigError, ExecutorConfig  # noqa: E402

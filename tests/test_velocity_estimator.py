@@ -5,20 +5,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 
 import numpy as np
 import pytest
 import torch
 from helpers import REPO
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
+from petcat_runtime import manifest
 from petcat_sim.physics import PhysicsCore
 from petcat_skills import velocity_estimator as ve
+from petcat_skills.walk import train_velocity_estimator  # noqa: E402
 from petcat_skills.walk.env import WalkEnv, eval_config
-
-sys.path.insert(0, str(REPO / "scripts"))
-import train_velocity_estimator  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ def test_observation_through_ros_messages_is_byte_identical():
     """What the policy sees in training is what the executor builds from ROS messages."""
     pytest.importorskip("sensor_msgs.msg", reason="needs the ROS 2 message wheels "
                         "(ros-jazzy-common-interfaces) to round-trip the state")
-    from petcat_msgs_py.codec import decode_robot_state, encode_robot_state
+    from petcat_msgs_py.ros.codec import decode_robot_state, encode_robot_state
 
     for state, last_action, command in _random_walk_states():
         direct = build_observation(state, last_action, command)
@@ -303,7 +303,7 @@ def test_policy_shrinks_actions_by_alpha_and_sees_its_unshrunk_last_action():
 
 
 def test_exported_walk_policy_loads_with_contract_metadata(tmp_path):
-    from petcat_msgs_py import manifest
+    from petcat_runtime import manifest
     from petcat_skills.policy import load_policy, load_policy_file
     from petcat_skills.walk.export import PROVENANCE, export_walk, record_walk
 

@@ -1,6 +1,6 @@
 """Export a trained crouch policy to ``models/crouch.pt`` (TorchScript + embedded metadata)
 and record its manifest entry. Only ``petcat_skills.policy.export_policy`` writes the file
-and only ``petcat_msgs_py.manifest.record`` writes the manifest.
+and only ``petcat_runtime.manifest.record`` writes the manifest.
 
 The exported module maps the shared observation [B, 46] to the *total* action [B, 12]::
 
@@ -22,7 +22,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
+from petcat_runtime import manifest
 from petcat_skills.crouch import env as crouch_env
 from petcat_skills.policy import PolicyMetadata, export_policy
 

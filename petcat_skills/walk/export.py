@@ -1,13 +1,14 @@
 """Export the walk student to ``models/walk.pt`` (TorchScript + embedded metadata) and record
 its manifest entry. Only ``petcat_skills.policy.export_policy`` writes the file and only
-``petcat_msgs_py.manifest.record`` writes the manifest."""
+``petcat_runtime.manifest.record`` writes the manifest."""
 
 from __future__ import annotations
 
 import pathlib
 from typing import Any
 
-from petcat_msgs_py import manifest, robot
+from petcat_msgs_py import robot
+from petcat_runtime import manifest
 from petcat_skills.policy import PolicyMetadata, export_policy
 from petcat_skills.walk import env as walk_env
 from petcat_skills.walk.network import WalkPolicy

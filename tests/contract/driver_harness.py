@@ -112,7 +112,7 @@ class DriverProbe(TopicProbe):
         """The driver's StatusReport from each /diagnostics message received since index
         ``since`` (the status that carries the watchdog key)."""
         from petcat_msgs_py import topics
-        from petcat_msgs_py.diagnostics import parse_diagnostic_array
+        from petcat_msgs_py.ros.diagnostics import parse_diagnostic_array
 
         out = []
         for _, msg in self.received[topics.DIAGNOSTICS][since:]:

@@ -6,7 +6,7 @@ per module and probed over DDS from a fresh rclpy Context per test:
 
 - the graph: robot-side topics with the contract's types and compatible QoS, a motor
   command subscription, nothing published on the topics other nodes own;
-- the messages: they decode with ``petcat_msgs_py.codec`` (what skills and brain use), joint
+- the messages: they decode with ``petcat_msgs_py.ros.codec`` (what skills and brain use), joint
   names in Unitree order, frames, SI units, the three messages of one instant share a stamp;
 - rates: >= 50 Hz of wall time and of the driver's own stamps;
 - time: /clock exactly when the driver runs on its own (simulated) time;
@@ -36,9 +36,10 @@ from driver_harness import (  # noqa: E402
 from helpers import bad_motor_commands  # noqa: E402
 from rclpy.qos import QoSCompatibility, QoSProfile, qos_check_compatible  # noqa: E402
 
-from petcat_msgs_py import codec, qos, robot, topics  # noqa: E402
+from petcat_msgs_py import robot, topics  # noqa: E402
 from petcat_msgs_py.diagnostics import Level  # noqa: E402
 from petcat_msgs_py.errors import ContractError  # noqa: E402
+from petcat_msgs_py.ros import codec, qos  # noqa: E402
 from petcat_msgs_py.types import MotorCommand  # noqa: E402
 
 pytestmark = pytest.mark.ros

@@ -5,7 +5,7 @@ time is simulated time. /imu/data carries stamps; /petcat/mode and /petcat/activ
 are plain strings, so each is given the sim time of the newest /clock recorded before it (the
 recorder's log time orders them).
 
-    from bringup.rollout_report import load_recording, analyse, table_markdown
+    from petcat_tools.rollout_report import load_recording, analyse, table_markdown
     rec = load_recording("run.mcap")
     report = analyse(rec, start=rec.first_mode_time, duration=300)
 """

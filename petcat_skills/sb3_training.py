@@ -1,4 +1,5 @@
-"""What an SB3 PPO training script of this project keeps while it learns: a tqdm bar,
+"""The one SB3 PPO training helper: the vectorised envs (``vec_env``) and what a training
+run keeps while it learns (``TrainingProgress``): a tqdm bar,
 ``episodes.csv`` and ``ppo.csv`` in the run directory (appended to on resume), resumable
 checkpoints described by ``checkpoints/progress.json``, and a stop at a wall-clock limit
 counted across resumes.
@@ -6,7 +7,8 @@ counted across resumes.
 A training script subclasses :class:`TrainingProgress`, names its CSV columns and writes its
 own rows and checkpoint files (``episode``, ``ppo_row``, ``checkpoint``); the bar, the files,
 the SB3 callback and ``learn``, the wall-clock accounting and progress.json live here. Used
-by ``scripts/train_crouch.py`` and ``petcat_brain/train.py``.
+by the crouch training (``petcat_skills.crouch.train``) and the brain's
+(``petcat_brain.train``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import csv
 import json
 import pathlib
 import time
+from collections.abc import Callable
 from typing import Any, Protocol
 
 from tqdm import tqdm
@@ -26,6 +29,28 @@ PPO_LOSS_COLUMNS = ("entropy_loss", "policy_loss", "value_loss", "approx_kl",
                     "clip_fraction", "explained_variance")
 
 PROGRESS_FILE = "progress.json"
+
+
+def vec_env(make_env: Callable[[int], Any], n_envs: int, seed: int, subprocesses: bool,
+            info_keywords: tuple[str, ...] = ()) -> Any:
+    """``n_envs`` envs ``make_env(rank)``, each in a ``Monitor`` (``info_keywords`` go into
+    its episode records) with one torch thread, in a ``SubprocVecEnv`` (one process each) or
+    a ``DummyVecEnv``, seeded with ``seed`` (env i: seed + i). SB3's own ``make_vec_env``
+    builds every env from the same arguments; these envs take their rank."""
+    import torch
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    def factory(rank: int) -> Callable[[], Monitor]:
+        def make() -> Monitor:
+            torch.set_num_threads(1)
+            return Monitor(make_env(rank), info_keywords=info_keywords)
+        return make
+
+    makers = [factory(i) for i in range(n_envs)]
+    venv = SubprocVecEnv(makers) if subprocesses else DummyVecEnv(makers)
+    venv.seed(seed)
+    return venv
 
 
 class TrainingBudget(Protocol):

@@ -10,7 +10,7 @@ made with ``param``::
         state_rate_hz: float = param(250.0, "rate of /joint_states ...", low=1.0, high=250.0)
 
 ``SimConfig.specs()`` lists a ``ParamSpec`` per field (the ROS side builds its
-ParameterDescriptors from them: ``petcat_msgs_py.ros_params``), and
+ParameterDescriptors from them: ``petcat_runtime.ros_params``), and
 ``SimConfig.from_values(values)`` validates a mapping of values (types, finiteness, ranges,
 choices, unknown names, then the table's cross-field ``check``), raising ``ConfigError``
 naming the parameter, the bad value and what is valid. The same tables validate

@@ -1,5 +1,5 @@
 """Declare a node's ``ParameterTable`` on an rclpy node (the ROS half of
-``petcat_msgs_py.params``).
+``petcat_runtime.params``).
 
 ``declare_parameters(node, SimConfig)`` declares every parameter with a ParameterDescriptor
 built from its spec (description, type, range, choices, read-only), reads the values
@@ -26,8 +26,8 @@ from rclpy.exceptions import (
 )
 from rclpy.node import Node
 
-from petcat_msgs_py.params import ConfigError, ParameterTable, ParamSpec
-from petcat_msgs_py.realtime import SchedulingResult
+from petcat_runtime.params import ConfigError, ParameterTable, ParamSpec
+from petcat_runtime.realtime import SchedulingResult
 
 T = TypeVar("T", bound=ParameterTable)
 

@@ -169,7 +169,7 @@ def decode_motor_command(msg: object) -> MotorCommand:
     if got != expected or offset != 0:
         raise LayoutError(
             f"motor command layout {got} (offset {offset}) is not the contract's {expected}; "
-            "build it with petcat_msgs_py.codec.encode_motor_command"
+            "build it with petcat_msgs_py.ros.codec.encode_motor_command"
         )
     flat = as_vector(data, n * k, "motor command data")
     m = flat.reshape(n, k)
@@ -350,8 +350,6 @@ def encode_point(xyz: np.ndarray, stamp: float, frame: str = topics.ODOM_FRAME) 
     return msg
 
 
-# Goals farther than this from the odom origin cannot be in the room; reject them as bogus.
-MAX_GOAL_DISTANCE = 100.0
 
 
 def decode_point(msg: object, what: str = "goal") -> tuple[float, np.ndarray]:
@@ -362,8 +360,9 @@ def decode_point(msg: object, what: str = "goal") -> tuple[float, np.ndarray]:
         raise ContractError(f"{what}: not a geometry_msgs/PointStamped") from None
     _check_frame(header, topics.ODOM_FRAME, what)
     xyz = _vec3(point, what)
-    if np.linalg.norm(xyz) > MAX_GOAL_DISTANCE:
-        raise RangeError(f"{what}: {xyz.tolist()} is more than {MAX_GOAL_DISTANCE} m from odom")
+    if np.linalg.norm(xyz) > robot.MAX_GOAL_DISTANCE:
+        raise RangeError(f"{what}: {xyz.tolist()} is more than {robot.MAX_GOAL_DISTANCE} m "
+                         "from odom")
     return _checked_stamp(header, what), xyz
 
 

@@ -20,8 +20,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from petcat_msgs_py.params import ConfigError
-from petcat_msgs_py.transport import use_loopback_transport
+from petcat_runtime.params import ConfigError
+from petcat_runtime.transport import use_loopback_transport
 
 N = TypeVar("N", bound=Node)
 

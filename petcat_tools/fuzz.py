@@ -31,8 +31,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, UInt8
 from visualization_msgs.msg import Marker, MarkerArray
 
-from petcat_msgs_py import codec, robot, topics
-from petcat_msgs_py.entities import encode_entities
+from petcat_msgs_py import robot, topics
+from petcat_msgs_py.ros import codec
+from petcat_msgs_py.ros.entities import encode_entities
 from petcat_msgs_py.types import (
     ACTIVE_SKILLS,
     BaseSample,
@@ -405,7 +406,7 @@ def _point_value(value_fn: Callable[[np.random.Generator], float]) -> Mutator:
 def _point_far(rng, msg):
     # Finite, past the 100 m a goal or a ball can be from the odom origin.
     setattr(msg.point, str(rng.choice(("x", "y", "z"))),
-            float(rng.uniform(1.01, 1e3)) * codec.MAX_GOAL_DISTANCE * float(rng.choice((-1, 1))))
+            float(rng.uniform(1.01, 1e3)) * robot.MAX_GOAL_DISTANCE * float(rng.choice((-1, 1))))
     return msg
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from petcat_msgs_py.params import param
+from petcat_runtime.params import param
 
 #: The priority range a node parameter may ask for (99 is left to the kernel's own threads).
 MAX_PRIORITY = 98

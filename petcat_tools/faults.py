@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from petcat_msgs_py import codec
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.ros import codec
 from petcat_msgs_py.types import DAMPING_SKILL, GET_UP_SKILL, MotorCommand, quat_to_matrix
 from petcat_skills.fall import FALLEN_GRAVITY_Z, LEVEL_GRAVITY_Z
 
