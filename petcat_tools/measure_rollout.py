@@ -11,7 +11,7 @@ and a mode/skill timeline PNG.
 The window is ``--duration`` simulated seconds from the brain's first /petcat/mode (in
 lockstep run_all holds the sim at t = 0 until the brain has loaded its models): run_all
 runs until then and is stopped with SIGINT. Analysis:
-``bringup/rollout_report.py``. Runs on a private ROS_DOMAIN_ID unless you set one.
+``petcat_tools/rollout_report.py``. Runs on a private ROS_DOMAIN_ID unless you set one.
 """
 
 from __future__ import annotations

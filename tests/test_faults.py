@@ -2,7 +2,7 @@
 
 The long versions are scripts (scripts/fault_inject.py: 20 kills of each node;
 scripts/soak.py: an hour of sim time); these are their short CI runs, plus unit tests of
-the measurement core (bringup/faults.py). The executor-alone stale-state behaviour (50 Hz,
+the measurement core (petcat_tools/faults.py). The executor-alone stale-state behaviour (50 Hz,
 damping and ERROR on a paused sim, recovery) is tested in tests/test_skills_node.py; here it
 is the whole graph, with the time to damping measured.
 """

@@ -1,4 +1,4 @@
-"""bringup/measure.py: the helpers the bench and rollout scripts share."""
+"""petcat_tools/measure.py: the helpers the bench and rollout scripts share."""
 
 from __future__ import annotations
 
