@@ -28,7 +28,6 @@ Runs on a private ROS_DOMAIN_ID unless you set one.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import pathlib
 import subprocess
@@ -42,6 +41,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 from bringup.child import stop_processes  # noqa: E402
 from bringup.run_all import DEFAULT_REALTIME_PRIORITY  # noqa: E402
 from petcat_runtime.realtime import apply_realtime_priority  # noqa: E402
+from petcat_tools import bench_skills_latency as latency_bench  # noqa: E402
 from petcat_tools import measure  # noqa: E402
 
 CONTROL_PERIOD_NS = 20_000_000
@@ -49,17 +49,7 @@ CONTROL_PERIOD_NS = 20_000_000
 NODE_MARKERS = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
 
 
-def _load_latency_bench():
-    """scripts/bench_skills_latency.py as a module (scripts/ is not a package)."""
-    path = REPO / "scripts" / "bench_skills_latency.py"
-    spec = importlib.util.spec_from_file_location("bench_skills_latency", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
-
-latency_bench = _load_latency_bench()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

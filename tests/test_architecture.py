@@ -41,6 +41,8 @@ def _module_name(path: pathlib.Path) -> str:
 
 
 MODULES = {_module_name(p): p for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py")}
+#: Names a script would import as (scripts/ on sys.path): never from a package.
+SCRIPTS = {p.stem for p in (REPO / "scripts").glob("*.py")}
 
 
 def is_ros_side(module: str) -> bool:
@@ -112,9 +114,15 @@ def test_packages_import_only_the_layers_below_them(package: str) -> None:
             top = name.split(".")[0]
             if top in PACKAGES and top != package and top not in MAY_IMPORT[package]:
                 bad.append(f"{module} imports {name}")
-            if top in ("scripts", "tests"):
-                bad.append(f"{module} imports {name}")
+            if top in ("scripts", "tests") or top in SCRIPTS:
+                bad.append(f"{module} imports {name} (a script)")
     assert not bad, "\n".join(bad)
+
+
+def test_no_package_loads_a_script_by_path() -> None:
+    bad = [m for m, path in MODULES.items()
+           if "spec_from_file_location" in path.read_text() and "scripts" in path.read_text()]
+    assert not bad, bad
 
 
 def test_no_core_module_needs_rclpy_or_ros_messages() -> None:

@@ -88,7 +88,7 @@ def test_the_graph_benchmark_runs_briefly_and_reports_every_figure(tmp_path):
 def test_two_processes_never_lease_the_same_ros_domain(tmp_path):
     # The second process starts where the first one's pid points, yet gets another domain.
     script = ("import sys, time, pathlib; sys.path.insert(0, sys.argv[2]);"
-              "from bringup import measure;"
+              "from petcat_tools import measure;"
               "print(measure.lease_ros_domain(10, 3, pathlib.Path(sys.argv[1])), flush=True);"
               "time.sleep(30)")
     procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path), str(REPO)],

@@ -209,11 +209,11 @@ def test_a_brain_zip_with_a_pickle_payload_is_refused_and_the_payload_never_runs
 
 
 def _tree_with_models(tmp_path: pathlib.Path, models_dir: pathlib.Path) -> dict[str, str]:
-    """An environment whose petcat_msgs_py (a copy, first on PYTHONPATH) finds its models in
+    """An environment whose petcat_runtime (a copy, first on PYTHONPATH) finds its models in
     ``models_dir``: the nodes have no models path parameter for the brain, and models/ is
     not ours to damage. Everything else is imported from the project as usual."""
     tree = tmp_path / "tree"
-    shutil.copytree(REPO / "petcat_msgs_py", tree / "petcat_msgs_py",
+    shutil.copytree(REPO / "petcat_runtime", tree / "petcat_runtime",
                     ignore=shutil.ignore_patterns("__pycache__"))
     (tree / "models").symlink_to(models_dir, target_is_directory=True)
     env = dict(os.environ)

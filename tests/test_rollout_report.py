@@ -1,4 +1,4 @@
-"""The rollout report (petcat_tools/rollout_report.py) on a small synthetic MCAP with known answers."""
+"""The rollout report (petcat_tools/rollout_report.py) on a synthetic MCAP with known answers."""
 
 from __future__ import annotations
 
