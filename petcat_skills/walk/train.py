@@ -78,9 +78,10 @@ class Args:
     """behaviour-cloning anchor weight in the fine-tune"""
     actor_lr: float = 1e-5
     """fine-tune learning rate of the gait network"""
-    finetune_command_delay: float = 0.020
-    """most command-to-motor delay (s) the fine-tune draws per episode, on top of the 0-1
-    control period of latency every stage has (0-40 ms in all)"""
+    finetune_command_delay: float = 0.0
+    """most extra command-to-motor delay (s) the fine-tune draws per episode, on top of the
+    0-1 control period of latency every stage has (0.020: 0-40 ms in all); 0 is how
+    models/walk.pt was trained"""
     init_from: str = ""
     """an exported walk.pt to start from instead of distilling: calibrate measures its gait
     network and the fine-tune starts from it (no teacher calibration, no DAgger)"""

@@ -66,7 +66,7 @@ class Args:
     hidden: str = "256,128"  # hidden layer sizes of the MLP
     episode_seconds: float = 20.0
     push_speed: float = 0.5  # m/s shove every 2-6 s in collection (what pushes look like)
-    command_delay: float = 0.020  # most extra command delay (s) per episode (0-40 ms in all)
+    command_delay: float = 0.0  # most extra command delay (s) per episode (0.020: 0-40 ms)
     seed: int = 0  # seed of the collection envs (episode k of round r: seed + 1000 r + k)
     policy: str = "models/walk.pt"  # the walk policy that drives the rollouts
     eval_steps: int = 20_000  # control steps of a final in-the-loop check on unseen seeds
