@@ -42,6 +42,7 @@ RUN_ALL_FLAGS: dict[tuple[str, str], str] = {
     ("petcat_sim", "duration"): "--duration",
     ("petcat_sim", "wait_for_subscribers"): "--record/--video (counts the listeners)",
     ("brain", "seed"): "--seed",
+    ("brain", "personality"): "--personality",
     ("petcat_sim", "realtime_priority"): "--realtime-priority",
     ("skill_executor", "realtime_priority"): "--realtime-priority",
 }

@@ -26,6 +26,12 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 from bringup import node_config  # noqa: E402
 from bringup.monitor import Monitor  # noqa: E402
 from bringup.supervisor import NodeSpec, Supervisor  # noqa: E402
+from petcat_brain.personality import (  # noqa: E402
+    DEFAULT,
+    PersonalityError,
+    bundled,
+    load_personality,
+)
 from petcat_runtime import transport  # noqa: E402
 from petcat_runtime.params import ConfigError  # noqa: E402
 from petcat_runtime.realtime import MAX_PRIORITY  # noqa: E402
@@ -45,6 +51,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--duration", type=float, default=0.0,
                    help="stop after this many simulated seconds (0 = until Ctrl-C)")
     p.add_argument("--seed", type=int, default=0, help="seed for the sim and the brain")
+    p.add_argument("--personality", default=DEFAULT,
+                   help=f"the brain's personality: {', '.join(bundled())} or a YAML file "
+                        "(docs: petcat_brain/personality.py)")
     p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                    help="realtime: paced to the wall clock; lockstep: as fast as the loop runs")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
@@ -80,6 +89,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         if not args.config.is_file():
             p.error(f"--config {args.config}: no such file")
         check_config(p, args.config)
+    try:
+        load_personality(args.personality)
+    except PersonalityError as exc:
+        p.error(f"--personality: {exc}")
+    if args.personality not in bundled():  # a file: the brain runs in another directory
+        args.personality = str(pathlib.Path(args.personality).resolve())
     return args
 
 
@@ -125,7 +140,8 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
                                      *sim_time, *priority]))
     if not args.no_brain:
         specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *params,
-                                        *sim_time, "-p", f"seed:={args.seed}"]))
+                                        *sim_time, "-p", f"seed:={args.seed}",
+                                        "-p", f"personality:={args.personality}"]))
     missing = [s for s in specs if s.name in NODE_PACKAGES
                and importlib.util.find_spec(f"{NODE_PACKAGES[s.name]}.__main__") is None]
     for s in missing:

@@ -171,13 +171,19 @@ class ModeAttractor:
         temperature: float = TEMPERATURE,
         min_dwell: float = MIN_DWELL_S,
         check_interval: float = CHECK_INTERVAL_S,
+        persistence: float = 0.0,
     ) -> None:
-        if temperature <= 0 or min_dwell < 0 or check_interval <= 0:
-            raise ValueError("temperature and check_interval must be > 0, min_dwell >= 0")
+        """``persistence``: the current mode's logit at a check grows by persistence x
+        log(1 + time in mode / min dwell), the accumulated time-in-mode the paper names as
+        an attractor input (0, the paper's release: a check redraws from the mood alone)."""
+        if temperature <= 0 or min_dwell < 0 or check_interval <= 0 or persistence < 0:
+            raise ValueError("temperature and check_interval must be > 0, min_dwell and "
+                             "persistence >= 0")
         self._rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.temperature = temperature
         self.min_dwell = min_dwell
         self.check_interval = check_interval
+        self.persistence = persistence
         self.mode: Mode | None = None
         self.entered_at = 0.0
         self.forced: Mode | None = None
@@ -206,7 +212,7 @@ class ModeAttractor:
         self._checks_done += 1
         if self.forced is not None or t - self.entered_at < self.min_dwell - _TIME_EPS:
             return None
-        mode = self._sample(mood_drive)
+        mode = self._sample(mood_drive, time_in_mode=t - self.entered_at)
         if mode == self.mode:
             return None
         return self._enter(mode, t, "sampled")
@@ -228,11 +234,19 @@ class ModeAttractor:
         self._origin += offset
         self.entered_at += offset
 
-    def probabilities(self, mood_drive: np.ndarray) -> np.ndarray:
-        return mode_probabilities(mood_drive, self.temperature)
+    def probabilities(self, mood_drive: np.ndarray, time_in_mode: float = 0.0) -> np.ndarray:
+        """The mode softmax at a check, the current mode favoured by its time so far."""
+        p = mode_probabilities(mood_drive, self.temperature)
+        if self.persistence > 0 and self.mode is not None and time_in_mode > 0:
+            stay = self.persistence * np.log1p(time_in_mode / max(self.min_dwell, 1.0))
+            p = p.copy()
+            p[MODES.index(self.mode)] *= np.exp(stay / self.temperature)
+            p /= p.sum()
+        return p
 
-    def _sample(self, mood_drive: np.ndarray) -> Mode:
-        return MODES[int(self._rng.choice(len(MODES), p=self.probabilities(mood_drive)))]
+    def _sample(self, mood_drive: np.ndarray, time_in_mode: float = 0.0) -> Mode:
+        p = self.probabilities(mood_drive, time_in_mode)
+        return MODES[int(self._rng.choice(len(MODES), p=p))]
 
     def _enter(self, mode: Mode, t: float, reason: str) -> ModeChange:
         change = ModeChange(time=float(t), previous=self.mode, mode=mode, reason=reason)

@@ -33,8 +33,9 @@ from petcat_brain.attractor import (
 )
 from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
 from petcat_brain.installed import mask_uninstalled
-from petcat_brain.mood import MoodParams, MoodProcess, RewardWeights
+from petcat_brain.mood import MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
+from petcat_brain.personality import Personality
 from petcat_msgs_py.entities import Entity
 from petcat_msgs_py.types import Mode, SkillId
 from petcat_runtime import manifest
@@ -155,7 +156,8 @@ class BrainConfig:
     initial_mode: Mode | None = None
     """None: sampled from the mood softmax at start"""
     forced_mode: Mode | None = None
-    mood: MoodParams = field(default_factory=MoodParams)
+    personality: Personality = field(default_factory=Personality)
+    """attractor persistence, dwell, temperature, decision periods and mood (paper's)"""
 
 
 @dataclass(frozen=True)
@@ -190,11 +192,16 @@ class BrainCore:
         seed = self.config.seed if seed is None else seed
         streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
         cfg = self.config
-        self.mood = MoodProcess(cfg.mood, rng=streams[0], enabled=cfg.mood_enabled)
-        self.attractor = ModeAttractor(rng=streams[1]) if cfg.attractor_enabled else None
+        p = cfg.personality
+        self.mood = MoodProcess(p.mood, rng=streams[0], enabled=cfg.mood_enabled)
+        self.attractor = ModeAttractor(
+            rng=streams[1], temperature=p.temperature, min_dwell=p.min_dwell_s,
+            persistence=p.mode_persistence) if cfg.attractor_enabled else None
         self.gate = SkillGate(rng=streams[2])
         self.goals = GoalSelector(streams[3], self._entities)
-        self.periods = DecisionPeriodSampler(streams[4], fixed=cfg.decision_period)
+        self.periods = DecisionPeriodSampler(streams[4], fixed=cfg.decision_period,
+                                             low=p.decision_period_s[0],
+                                             high=p.decision_period_s[1])
         self.policy: BrainPolicy = self._policy_given or RandomPolicy(streams[5])
         self.dispatches: Counter = Counter()
         """(mode name or "none", skill name) -> decisions that dispatched that skill"""

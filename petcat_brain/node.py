@@ -76,10 +76,11 @@ class BrainNode(Node):
                 decision_period=p.fixed_period,
                 initial_mode=p.initial,
                 forced_mode=p.forced,
+                personality=p.loaded_personality,
             ),
             policy=policy,
         )
-        self.get_logger().info(f"policy: {policy.name}")
+        self.get_logger().info(f"policy: {policy.name}; personality: {p.personality}")
         # Which skills the executor can run (their policies verify and load) is found in the
         # background like the policy, since it imports torch; the first decision waits.
         self.runner = BrainRunner(self.core, sink=self, log=self.get_logger(),

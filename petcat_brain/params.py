@@ -12,6 +12,13 @@ from typing import ClassVar
 
 from petcat_brain.brain_core import POLICY_KINDS
 from petcat_brain.decision import FIXED_PERIOD_RANGE, STOCHASTIC, parse_decision_period
+from petcat_brain.personality import (
+    DEFAULT,
+    Personality,
+    PersonalityError,
+    bundled,
+    load_personality,
+)
 from petcat_msgs_py.errors import UnknownIdError
 from petcat_msgs_py.types import Mode
 from petcat_runtime.params import ConfigError, ParameterTable, param
@@ -57,12 +64,19 @@ class BrainParams(ParameterTable):
                         "else uniform-random (with a warning); trained: fail without it; "
                         "random", choices=POLICY_KINDS)
     mood_rate_hz: float = param(5.0, "rate of /petcat/mood (node clock)", low=1.0, high=10.0)
+    personality: str = param(
+        DEFAULT, f"a bundled personality ({', '.join(bundled())}) or the path of a YAML file "
+        "of your own (keys: petcat_brain/personality.py); paper = the paper's parameters")
 
     def check(self) -> None:
         try:
             parse_decision_period(self.decision_period)
         except ValueError as exc:
             raise ConfigError(str(exc), "decision_period") from None
+        try:
+            load_personality(self.personality)
+        except PersonalityError as exc:
+            raise ConfigError(str(exc), "personality") from None
         if not self.attractor_enabled:
             for name in ("forced_mode", "initial_mode"):
                 value = getattr(self, name)
@@ -75,6 +89,10 @@ class BrainParams(ParameterTable):
     def fixed_period(self) -> float | None:
         """The fixed decision period in seconds; None for stochastic."""
         return parse_decision_period(self.decision_period)
+
+    @property
+    def loaded_personality(self) -> Personality:
+        return load_personality(self.personality)
 
     @property
     def forced(self) -> Mode | None:

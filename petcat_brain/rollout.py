@@ -22,10 +22,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from petcat_brain.attractor import MIN_DWELL_S, MODES
+from petcat_brain.attractor import MODES
 from petcat_brain.brain_core import BrainConfig, BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.metrics import timeline_metrics
+from petcat_brain.personality import Personality
 from petcat_msgs_py.types import Mode
 
 #: Mean dwell per mode must lie in this range (issue 6), seconds.
@@ -41,10 +42,11 @@ class Variant:
     mood_enabled: bool = True
     meaning: str = ""
 
-    def brain_config(self, seed: int) -> BrainConfig:
+    def brain_config(self, seed: int, personality: Personality | None = None) -> BrainConfig:
         return BrainConfig(seed=seed, attractor_enabled=self.attractor_enabled,
                            decision_period=self.decision_period,
-                           mood_enabled=self.mood_enabled)
+                           mood_enabled=self.mood_enabled,
+                           personality=personality or Personality())
 
 
 FULL = Variant("full", meaning="the full brain: attractor on, T ~ U(1.5, 4.0) s, mood on")
@@ -58,10 +60,11 @@ ABLATIONS = (FULL, ATTRACTOR_OFF, FIXED_PERIOD, MOOD_ZERO)
 
 
 def run_rollout(policy: BrainPolicy, duration: float, seed: int, variant: Variant = FULL,
-                env_config: BrainEnvConfig | None = None) -> tuple[BrainEnv, dict]:
+                env_config: BrainEnvConfig | None = None,
+                personality: Personality | None = None) -> tuple[BrainEnv, dict]:
     """Roll the policy out for ``duration`` s of sim time; returns the env and the metrics."""
     base = env_config or BrainEnvConfig()
-    config = replace(base, brain=variant.brain_config(seed), max_decisions=None,
+    config = replace(base, brain=variant.brain_config(seed, personality), max_decisions=None,
                      max_sim_time=duration, record=True, icm_learning=False)
     env = BrainEnv(config)
     obs, _ = env.reset(seed=seed)
@@ -73,6 +76,7 @@ def run_rollout(policy: BrainPolicy, duration: float, seed: int, variant: Varian
         steps += 1
         done = terminated or truncated
     metrics = measure(env, start, env.physics.time)
+    metrics["personality"] = (personality or Personality()).name
     metrics.update(seed=seed, variant=variant.name, policy=policy.name,
                    mean_step_reward=total_reward / max(steps, 1))
     return env, metrics
@@ -108,21 +112,26 @@ def measure(env: BrainEnv, start: float, end: float) -> dict:
         "ball_rolls": len(env.log.ball_rolls),
         "skills_installed": sorted(s.skill_name for s in env.skills),
     })
-    metrics["checks"] = checks(metrics, attractor=env.core.attractor is not None)
+    metrics["checks"] = checks(metrics, attractor=env.core.attractor is not None,
+                               personality=env.core.config.personality)
     return metrics
 
 
-def checks(m: dict, attractor: bool) -> dict[str, bool]:
-    """The issue's pass/fail criteria for one rollout."""
+def checks(m: dict, attractor: bool, personality: Personality | None = None
+           ) -> dict[str, bool]:
+    """The paper's pass/fail criteria for one rollout (the 8-20 s dwell band is the paper's
+    personality's; another is held to its own minimum dwell)."""
+    personality = personality or Personality()
     out = {"no_walk_in_resting_or_grooming": m["walk_decided_in_resting_or_grooming"] == 0
            and m["walk_switched_in_resting_or_grooming"] == 0}
     if attractor:
         dwell = [v["mean_dwell_s"] for v in m["modes"].values()]
         out["all_six_modes_visited"] = m["modes_visited"] == len(MODES)
-        out["mean_dwell_8_to_20_s"] = all(
-            d is not None and DWELL_TARGET[0] <= d <= DWELL_TARGET[1] for d in dwell)
+        if personality.name == Personality().name:
+            out["mean_dwell_8_to_20_s"] = all(
+                d is not None and DWELL_TARGET[0] <= d <= DWELL_TARGET[1] for d in dwell)
         out["min_dwell_respected"] = all(
-            v["mean_dwell_s"] is None or v["mean_dwell_s"] >= MIN_DWELL_S - 1e-6
+            v["mean_dwell_s"] is None or v["mean_dwell_s"] >= personality.min_dwell_s - 1e-6
             for v in m["modes"].values())
     return out
 

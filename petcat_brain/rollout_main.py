@@ -28,6 +28,7 @@ import torch
 from petcat_brain import rollout
 from petcat_brain.brain_core import BRAIN_MODEL, POLICY_KINDS, load_policy
 from petcat_brain.installed import installed_skills
+from petcat_brain.personality import DEFAULT, PersonalityError, bundled, load_personality
 from petcat_runtime import manifest
 
 
@@ -42,6 +43,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--mood-zero", action="store_true", help="ablation: mood held at zero")
     p.add_argument("--ablations", action="store_true",
                    help="run the full brain and all three ablations on the same seeds")
+    p.add_argument("--personality", default=DEFAULT,
+                   help=f"a bundled personality ({', '.join(bundled())}) or a YAML file")
     p.add_argument("--out", default="runs/brain_rollout.json", help="JSON report")
     return p.parse_args(argv)
 
@@ -79,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     seeds = args.seeds or [args.seed]
     variants = chosen_variants(args)
+    try:
+        personality = load_personality(args.personality)
+    except PersonalityError as exc:
+        raise SystemExit(f"error: {exc}") from None
     rows, all_ok = [], True
     for warning in filter(None, [skills_note()]):
         print(f"WARNING: {warning}", flush=True)
@@ -88,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
             if warning:
                 print(f"WARNING: {warning}", flush=True)
             t0 = time.perf_counter()
-            _, m = rollout.run_rollout(policy, args.duration, seed, variant)
+            _, m = rollout.run_rollout(policy, args.duration, seed, variant,
+                                       personality=personality)
             m["wall_s"] = round(time.perf_counter() - t0, 1)
             rows.append(m)
             print(f"\n== {variant.name}, seed {seed}, {m['policy']}, {args.duration:.0f} s sim "

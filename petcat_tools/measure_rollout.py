@@ -35,6 +35,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="simulated seconds analysed, from the first /petcat/mode")
     p.add_argument("--seed", type=int, default=0, help="seed of the sim and the brain")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--personality", default="paper",
+                   help="the brain's personality (run_all.py --personality)")
     p.add_argument("--out-dir", type=pathlib.Path, default=REPO / "runs" / "rollout")
     p.add_argument("--from-mcap", type=pathlib.Path, default=None,
                    help="analyse this recording instead of running the graph")
@@ -59,7 +61,8 @@ def run_graph(args: argparse.Namespace, mcap: pathlib.Path) -> dict[str, object]
     domain = measure.use_private_ros_domain(20, 70)
     log_dir = args.out_dir / "logs"
     cmd = [sys.executable, str(REPO / "bringup" / "run_all.py"), "--seed", str(args.seed),
-           "--clock", args.clock, "--record", str(mcap), "--quiet", "--log-dir", str(log_dir)]
+           "--clock", args.clock, "--record", str(mcap), "--quiet", "--log-dir", str(log_dir),
+           "--personality", args.personality]
     print(f"[rollout] ROS_DOMAIN_ID={domain} $ {' '.join(cmd)}", flush=True)
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
     state: dict[str, float | None] = {"sim": None, "first_mode": None}
@@ -126,10 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[rollout] warning: only {report['span_s']:.1f} s of the requested "
               f"{args.duration:.0f} s were recorded", file=sys.stderr)
     markdown = (f"Rollout: `{' '.join(['python scripts/measure_rollout.py', *sys.argv[1:]])}`"
-                f" (clock {args.clock}, seed {args.seed}; sim seconds)\n\n"
+                f" (clock {args.clock}, seed {args.seed}, personality {args.personality}; sim "
+                "seconds)\n\n"
                 + rollout_report.table_markdown(report))
     png = args.out_dir / "rollout_timeline.png"
     rollout_report.plot_timeline(report, rec, png)
+    if report["posture"].get("samples"):
+        rollout_report.plot_budget(report, args.out_dir / "posture_budget.png")
     (args.out_dir / "rollout_table.md").write_text(markdown)
     out = {"args": {k: str(v) for k, v in vars(args).items()}, "mcap": str(mcap),
            "run": run_info, "report": report}

@@ -22,6 +22,7 @@ from petcat_msgs_py import robot, topics
 from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
 from petcat_skills.fall import LEVEL_GRAVITY_Z
+from petcat_tools import posture
 
 
 @dataclass
@@ -37,6 +38,10 @@ class Recording:
     #: range a real Go1 may be sent, and how many commands there were in all
     outside_go1_range_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     command_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: /odom stamps, trunk height and planar speed (the posture's inputs)
+    odom_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    odom_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    odom_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def first_mode_time(self) -> float | None:
@@ -56,7 +61,7 @@ def _dedup(events: list[tuple[float, str]]) -> list[tuple[float, str]]:
 
 
 def load_recording(path: str | pathlib.Path) -> Recording:
-    """Read /clock, /petcat/mode, /petcat/active_skill, /imu/data and
+    """Read /clock, /petcat/mode, /petcat/active_skill, /imu/data, /odom and
     /petcat/motor_command from an MCAP file."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -65,8 +70,10 @@ def load_recording(path: str | pathlib.Path) -> Recording:
     strings: dict[str, list[tuple[int, str]]] = {topics.MODE: [], topics.ACTIVE_SKILL: []}
     imu_t, imu_gz = [], []
     command_log, outside_log = [], []
+    odom_t, odom_z, odom_speed = [], [], []
     q_col, kp_col = MotorCommand.FIELDS.index("q"), MotorCommand.FIELDS.index("kp")
-    wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU, topics.MOTOR_COMMAND]
+    wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU, topics.MOTOR_COMMAND,
+              topics.ODOM]
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         messages = [(c.topic, m.log_time, msg) for _, c, m, msg
@@ -79,6 +86,10 @@ def load_recording(path: str | pathlib.Path) -> Recording:
             q = msg.orientation
             imu_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             imu_gz.append(float(projected_gravity(np.array([q.w, q.x, q.y, q.z]))[2]))
+        elif topic == topics.ODOM:
+            odom_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            odom_z.append(msg.pose.pose.position.z)
+            odom_speed.append(float(np.hypot(msg.twist.twist.linear.x, msg.twist.twist.linear.y)))
         elif topic == topics.MOTOR_COMMAND:
             rows = np.asarray(msg.data, dtype=float)
             if rows.size != robot.NUM_JOINTS * len(MotorCommand.FIELDS):
@@ -103,8 +114,11 @@ def load_recording(path: str | pathlib.Path) -> Recording:
         return _dedup([(sim_time_of(t), v) for t, v in strings[name]])
 
     order = np.argsort(imu_t, kind="stable")
+    o = np.argsort(odom_t, kind="stable")
     return Recording(clock=sim, modes=timed(topics.MODE), skills=timed(topics.ACTIVE_SKILL),
                      imu_t=np.asarray(imu_t)[order], imu_gz=np.asarray(imu_gz)[order],
+                     odom_t=np.asarray(odom_t)[o], odom_z=np.asarray(odom_z)[o],
+                     odom_speed=np.asarray(odom_speed)[o],
                      outside_go1_range_t=np.array([sim_time_of(t) for t in outside_log]),
                      command_t=np.array([sim_time_of(t) for t in command_log]))
 
@@ -172,9 +186,26 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
             (rec.outside_go1_range_t >= start) & (rec.outside_go1_range_t <= end))),
         "get_up_time_s": _stats(np.asarray(get_ups)),
         "last_get_up_unfinished": unfinished,
+        "posture": posture_report(rec, start, end),
         "mode_segments": [list(s) for s in segments(rec.modes, start, end)],
         "skill_segments": [list(s) for s in skill_segs],
     }
+
+
+def posture_report(rec: Recording, start: float, end: float) -> dict[str, object]:
+    """The posture budget (percent per category), lying and active bouts, from the
+    recorded /odom and /imu/data over the window (``petcat_tools.posture``)."""
+    inside = (rec.odom_t >= start) & (rec.odom_t <= end)
+    t = rec.odom_t[inside]
+    if t.size == 0:
+        return {"samples": 0}
+    gz = (np.interp(t, rec.imu_t, rec.imu_gz) if len(rec.imu_t) else np.full(t.size, -1.0))
+    cats = posture.classify(rec.odom_z[inside], rec.odom_speed[inside], gz)
+    found = posture.bouts(t, cats, end=end)
+    return {"samples": int(t.size), "budget_percent": posture.budget(found),
+            "lying_bouts": posture.bout_stats(found, "lying"),
+            "active_bouts": posture.bout_stats(found, "active"),
+            "bouts": [[b.category, b.start, b.end] for b in found]}
 
 
 def _fmt(value: float | None, spec: str = ".1f") -> str:
@@ -209,7 +240,43 @@ def table_markdown(report: dict[str, object]) -> str:
         f"- motor commands with a joint target outside the Go1 range: "
         f"{report['motor_commands_outside_go1_range']} of {report['motor_commands']}",
     ]
+    pose = report.get("posture", {})
+    if pose.get("samples"):
+        lying = pose["lying_bouts"]
+        lines += ["", "Posture from the recorded trunk (petcat_tools.posture), against pet cats:",
+                  "", posture.budget_table(pose["budget_percent"]), "",
+                  f"- lying bouts: {lying['n']}" + (
+                      f", median {lying['median_s']:.1f} s, longest {lying['longest_s']:.1f} s"
+                      if lying["n"] else "")]
     return "\n".join(lines) + "\n"
+
+
+def plot_budget(report: dict[str, object], path: str | pathlib.Path) -> None:
+    """Stacked bars: this cat's posture budget and Smit et al. 2024's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ours = report["posture"]["budget_percent"]
+    names = ["lying", "sitting", "crouched", "standing", "grooming", "eating", "active",
+             "fallen"]
+    columns = {"this cat": [ours.get(n, 0.0) for n in names],
+               "pet cats\n(Smit et al. 2024)": [posture.SMIT_2024.get(n, 0.0) for n in names]}
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    bottoms = [0.0, 0.0]
+    colors = plt.cm.tab10.colors
+    for i, name in enumerate(names):
+        heights = [columns[k][i] for k in columns]
+        ax.bar(list(columns), heights, bottom=bottoms, label=name, color=colors[i % 10])
+        bottoms = [b + h for b, h in zip(bottoms, heights, strict=True)]
+    ax.set_ylabel("% of the time")
+    ax.set_ylim(0, 100)
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    ax.set_title("posture budget")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def plot_timeline(report: dict[str, object], rec: Recording, path: str | pathlib.Path) -> None:

@@ -326,9 +326,17 @@ def test_bad_messages_are_counted_and_ignored(make_harness):
     ({"decision_period": "0.001"}, "outside"),
     ({"forced_mode": "PLAYING", "attractor_enabled": False}, "attractor_enabled is false"),
     ({"policy": "smart"}, "not one of"),
+    ({"personality": "grumpy"}, "not one of .*house_cat"),
 ])
 def test_a_bad_startup_parameter_is_a_config_error(ros_context, params, match):
     with pytest.raises(ConfigError, match=match):
         BrainNode(context=ros_context,
                   parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
+
+def test_the_personality_parameter_reaches_the_core(make_harness) -> None:
+    h = make_harness(personality="house_cat", policy="random")
+    personality = h.brain.core.config.personality
+    assert personality.name == "house_cat" and personality.mode_persistence > 0
+    assert h.brain.core.attractor.persistence == personality.mode_persistence
+    assert h.brain.core.attractor.min_dwell == personality.min_dwell_s

@@ -16,6 +16,7 @@ SKILLS = [(0.0, "stay"), (2.0, "crouch"), (10.0, "get_up"), (12.0, "walk"), (18.
 TILTED = (10.0, 12.0)  # on its side (projected gravity z = 0) while getting up
 FOLDED = (4.0, 6.0)  # calves commanded to -2.80 rad (past a Go1's -2.721) with kp > 0
 LIMP_FOLDED = (6.0, 7.0)  # the same targets with kp 0: no position term, not counted
+WALKING = (12.0, 18.0)  # the trunk moves at 0.5 m/s
 
 
 def _command(t: float):
@@ -32,6 +33,17 @@ def _command(t: float):
     return codec.encode_motor_command(MotorCommand.create(q=np.asarray(q), kp=kp, kd=1.0))
 
 
+def _odom(t: float, stamp):
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = topics.ODOM_FRAME
+    msg.pose.pose.position.z = 0.10 if t >= 18.0 else 0.28  # lies down at 18 s
+    msg.twist.twist.linear.x = 0.5 if WALKING[0] <= t < WALKING[1] else 0.0
+    return msg
+
+
 def _write(path) -> None:
     from builtin_interfaces.msg import Time
     from mcap.writer import Writer
@@ -46,7 +58,7 @@ def _write(path) -> None:
         mcap = Writer(f)
         mcap.start(profile="ros2", library="test")
         for topic in (topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU,
-                      topics.MOTOR_COMMAND):
+                      topics.MOTOR_COMMAND, topics.ODOM):
             t = topics.BY_NAME[topic].msg_type
             schema = mcap.register_schema(name=schema_name(t), encoding="ros2msg",
                                           data=message_definition(t).encode())
@@ -71,6 +83,7 @@ def _write(path) -> None:
             imu.orientation.x = math.sin(math.pi / 4) if tilted else 0.0
             write(topics.IMU, imu, log_time=log + 10)
             write(topics.MOTOR_COMMAND, _command(t), log_time=log + 15)
+            write(topics.ODOM, _odom(t, stamp), log_time=log + 12)
             for events, topic in ((modes, topics.MODE), (skills, topics.ACTIVE_SKILL)):
                 if events and events[0][0] <= t + 1e-9:
                     value = events.pop(0)[1]
@@ -140,3 +153,22 @@ def test_window_clips_segments(report_and_recording) -> None:
     assert report["mode_switches"] == 1
     assert report["skill_switches"] == 2  # get_up at 10, walk at 12
     assert report["falls"] == 1
+
+
+def test_posture_budget_from_the_recorded_trunk(report_and_recording, tmp_path) -> None:
+    report, _ = report_and_recording
+    pose = report["posture"]
+    assert pose["samples"] == 200
+    share = pose["budget_percent"]
+    # standing 0-10 s, fallen (tilted) 10-12, walking 12-18, lying 18-19.9 (the last clock)
+    assert share["fallen"] == pytest.approx(100 * 2.0 / 19.9, abs=1.0)
+    assert share["active"] == pytest.approx(100 * 6.0 / 19.9, abs=1.0)
+    assert share["lying"] == pytest.approx(100 * 1.9 / 19.9, abs=1.0)
+    assert share["standing"] == pytest.approx(100 * 10.0 / 19.9, abs=1.0)
+    assert pose["lying_bouts"]["n"] == 1
+    assert "| active | 30.2 % | 2.8 % |" in table_markdown(report)
+    from petcat_tools.rollout_report import plot_budget
+
+    png = tmp_path / "budget.png"
+    plot_budget(report, png)
+    assert png.stat().st_size > 10_000

@@ -150,3 +150,7 @@ brain:
     # rate of /petcat/mood (node clock)
     # range [1, 10]
     mood_rate_hz: 5.0
+
+    # a bundled personality (house_cat, kitten, paper) or the path of a YAML file of your own
+    # (keys: petcat_brain/personality.py); paper = the paper's parameters
+    # personality: paper  # run_all.py: use --personality

@@ -1,0 +1,149 @@
+"""Personalities: the brain's parameter sets, one YAML file each (no rclpy).
+
+A personality sets how the mode attractor and the mood behave: how strongly a mode holds
+once the cat is in it (``mode_persistence``: the current mode's logit at a check grows with
+log(1 + time in mode / min dwell)), the minimum dwell, the softmax temperature, the range of
+the decision period, and the mood process (time constant, spread, long-run mean per
+dimension). ``paper`` is exactly the paper's parameters, and the default. The bundled ones
+live in ``petcat_brain/personalities/``; a user's own is any YAML file with the same keys::
+
+    name: sleepy
+    description: naps a lot
+    mode_persistence: 3.0
+    min_dwell_s: 20.0
+    temperature: 0.8
+    decision_period_s: [3.0, 8.0]
+    mood: {time_constant: 300.0, stationary_std: 0.3, mean: [-0.4, 0.0, 0.2, 0.0, 0.3, 0.0]}
+
+``load_personality("house_cat")`` or ``load_personality("path/to/sleepy.yaml")``; a bad file
+raises ``PersonalityError`` naming the file, the key and what is valid.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import yaml
+
+from petcat_brain.attractor import MIN_DWELL_S, TEMPERATURE
+from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
+from petcat_brain.mood import MOOD_DIM, MoodParams
+
+BUNDLED_DIR = pathlib.Path(__file__).resolve().parent / "personalities"
+DEFAULT = "paper"
+
+
+class PersonalityError(ValueError):
+    """A personality that cannot be loaded: names the file, the key and the fix."""
+
+
+@dataclass(frozen=True)
+class Personality:
+    name: str = DEFAULT
+    description: str = "the paper's parameters, exactly (the default)"
+    mode_persistence: float = 0.0
+    """>= 0; how much longer a mode holds the longer it has held (0: the paper)"""
+    min_dwell_s: float = MIN_DWELL_S
+    """a check may leave a mode only after this long in it, seconds"""
+    temperature: float = TEMPERATURE
+    """> 0; of the mode softmax"""
+    decision_period_s: tuple[float, float] = (PERIOD_LOW_S, PERIOD_HIGH_S)
+    """T ~ U(low, high) between brain decisions, seconds"""
+    mood: MoodParams = field(default_factory=MoodParams)
+
+
+BOUNDS = {"mode_persistence": (0.0, 20.0), "min_dwell_s": (0.0, 3600.0),
+          "temperature": (0.05, 10.0)}
+MOOD_KEYS = {"time_constant", "stationary_std", "mean"}
+
+
+def bundled() -> list[str]:
+    """Names of the personalities that come with the project."""
+    return sorted(p.stem for p in BUNDLED_DIR.glob("*.yaml"))
+
+
+def _path_of(name_or_path: str) -> pathlib.Path:
+    if name_or_path in bundled():
+        return BUNDLED_DIR / f"{name_or_path}.yaml"
+    path = pathlib.Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") and path.is_file():
+        return path
+    raise PersonalityError(f"personality {name_or_path!r}: not one of {bundled()} and not a "
+                           "YAML file; give a bundled name or the path of your own file "
+                           "(keys: see petcat_brain/personality.py)")
+
+
+def _number(where: str, key: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not np.isfinite(value):
+        raise PersonalityError(f"{where}: {key} = {value!r} is not a finite number")
+    return float(value)
+
+
+def _mood(where: str, raw: object) -> MoodParams:
+    if not isinstance(raw, dict):
+        raise PersonalityError(f"{where}: mood must be a mapping with keys {sorted(MOOD_KEYS)}")
+    unknown = sorted(set(raw) - MOOD_KEYS)
+    if unknown:
+        raise PersonalityError(f"{where}: unknown mood key(s) {unknown}; valid: "
+                               f"{sorted(MOOD_KEYS)}")
+    values = {}
+    for key, value in raw.items():
+        if isinstance(value, list):
+            if len(value) != MOOD_DIM:
+                raise PersonalityError(f"{where}: mood.{key} has {len(value)} values; give "
+                                       f"one number or {MOOD_DIM} (one per mood dimension)")
+            values[key] = tuple(_number(where, f"mood.{key}", v) for v in value)
+        else:
+            values[key] = _number(where, f"mood.{key}", value)
+    params = MoodParams(**values)
+    try:
+        params.vectors()
+    except ValueError as exc:
+        raise PersonalityError(f"{where}: {exc}") from None
+    return params
+
+
+def parse_personality(raw: object, where: str) -> Personality:
+    """A ``Personality`` from a parsed YAML mapping (``where`` names it in errors)."""
+    if not isinstance(raw, dict):
+        raise PersonalityError(f"{where}: expected a mapping of personality keys")
+    valid = {f.name for f in fields(Personality)}
+    unknown = sorted(set(raw) - valid)
+    if unknown:
+        raise PersonalityError(f"{where}: unknown key(s) {unknown}; valid: {sorted(valid)}")
+    if not isinstance(raw.get("name"), str) or not raw["name"].strip():
+        raise PersonalityError(f"{where}: 'name' (a non-empty string) is required")
+    values: dict[str, object] = {"name": raw["name"].strip(),
+                                 "description": str(raw.get("description", ""))}
+    for key, (low, high) in BOUNDS.items():
+        if key in raw:
+            value = _number(where, key, raw[key])
+            if not low <= value <= high or (key == "temperature" and value <= 0):
+                raise PersonalityError(f"{where}: {key} = {value:g} is outside [{low:g}, "
+                                       f"{high:g}]")
+            values[key] = value
+    if "decision_period_s" in raw:
+        period = raw["decision_period_s"]
+        if not isinstance(period, list) or len(period) != 2:
+            raise PersonalityError(f"{where}: decision_period_s must be [low, high] seconds")
+        low, high = (_number(where, "decision_period_s", v) for v in period)
+        if not 0.05 <= low <= high <= 60.0:
+            raise PersonalityError(f"{where}: decision_period_s = [{low:g}, {high:g}] needs "
+                                   "0.05 <= low <= high <= 60")
+        values["decision_period_s"] = (low, high)
+    if "mood" in raw:
+        values["mood"] = _mood(where, raw["mood"])
+    return Personality(**values)
+
+
+def load_personality(name_or_path: str = DEFAULT) -> Personality:
+    """A bundled personality by name, or a user's YAML file by path."""
+    path = _path_of(str(name_or_path))
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise PersonalityError(f"{path}: not readable YAML ({exc})") from None
+    return parse_personality(raw, str(path))
