@@ -15,16 +15,15 @@ import argparse
 import pathlib
 import sys
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
-
-from bringup.node_config import DEFAULT_PATH, render_default  # noqa: E402
+from bringup.node_config import DEFAULT_PATH, render_default
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    shown = DEFAULT_PATH.relative_to(DEFAULT_PATH.parents[2])  # bringup/config/default.yaml
     p.add_argument("--output", type=pathlib.Path, default=DEFAULT_PATH,
-                   help=f"where to write (default {DEFAULT_PATH.relative_to(REPO)})")
+                   help=f"where to write (default {shown})")
     p.add_argument("--check", action="store_true",
                    help="do not write; exit 1 if the file differs from what would be written")
     args = p.parse_args(argv)
