@@ -55,3 +55,26 @@ def test_records_latched_and_streamed_topics(ros_context, tmp_path) -> None:
     assert len(seen[topics.MOTOR_COMMAND]) >= 20
     first = seen[topics.MOTOR_COMMAND][0]
     np.testing.assert_allclose(np.reshape(first.data, (12, 5))[:, 2], 20.0)
+
+
+def test_channels_carry_the_offered_qos_as_rosbag2_writes_it(ros_context, tmp_path) -> None:
+    import yaml
+    from mcap.reader import make_reader
+
+    listener = rclpy.create_node("recorder", context=ros_context)
+    try:
+        out = tmp_path / "qos.mcap"
+        McapRecorder(listener, out, [topics.MODE, topics.JOINT_STATES, topics.CLOCK]).close()
+    finally:
+        listener.destroy_node()
+    with open(out, "rb") as f:
+        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    latched = {topics.MODE, "/robot_description", "/tf_static"}
+    assert latched | {topics.JOINT_STATES, topics.CLOCK, "/tf"} <= set(channels)
+    for name, channel in channels.items():
+        (profile,) = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        assert profile["durability"] == ("transient_local" if name in latched else "volatile")
+        assert profile["history"] == "keep_last" and profile["depth"] >= 1
+        assert set(profile["deadline"]) == {"sec", "nsec"}
+    assert yaml.safe_load(channels[topics.JOINT_STATES].metadata["offered_qos_profiles"])[0][
+        "reliability"] == "best_effort"
