@@ -6,7 +6,7 @@ mode streams); every episode starts the curiosity model from models/brain_icm.pt
 training ended in) and lets it learn online as in training (``--frozen-icm``: keep it fixed).
 Prints a table and writes JSON.
 
-    python scripts/eval_brain.py                       # 8 episodes, seeds 100000..100007
+    python scripts/eval_brain.py                       # 16 episodes, seeds 100000..100015
     python scripts/eval_brain.py --episodes 16 --seed 200000
 """
 
@@ -31,12 +31,12 @@ from petcat_runtime import manifest
 def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--episodes", type=int, default=8)
+    p.add_argument("--episodes", type=int, default=16)
     p.add_argument("--seed", type=int, default=100_000, help="episode i uses seed + i")
     p.add_argument("--episode-decisions", type=int, default=128)
     p.add_argument("--models-dir", default=str(manifest.MODELS_DIR))
     p.add_argument("--frozen-icm", action="store_true", help="do not let the ICM learn")
-    p.add_argument("--record", action="store_true",
+    p.add_argument("--write-manifest", action="store_true",
                    help="write this evaluation into the models/brain.zip manifest entry")
     p.add_argument("--out", default="runs/brain_eval.json")
     args = p.parse_args(argv)
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     out.write_text(json.dumps({"seeds": seeds, "summary": summary, "episodes": {
         k: [asdict(r) for r in v] for k, v in results.items()}}, indent=2))
     print(f"wrote {out}")
-    if args.record:
+    if args.write_manifest:
         entry = dict(manifest.read_manifest(models_dir)["models"][BRAIN_MODEL])
         entry.pop("sha256", None)
         entry["eval"] = {"seeds": [seeds[0], seeds[-1]],
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                          "icm": "frozen" if args.frozen_icm else "online from brain_icm.pt",
                          **summary}
         entry["eval_command"] = "python scripts/eval_brain.py " + " ".join(
-            a for a in (argv if argv is not None else sys.argv[1:]) if a != "--record")
+            a for a in (argv if argv is not None else sys.argv[1:]) if a != "--write-manifest")
         entry["eval_command"] = entry["eval_command"].strip()
         manifest.record(BRAIN_MODEL, entry, models_dir=models_dir)
         print(f"recorded the evaluation in {models_dir / manifest.MANIFEST_NAME}")

@@ -78,3 +78,51 @@ def test_channels_carry_the_offered_qos_as_rosbag2_writes_it(ros_context, tmp_pa
         assert set(profile["deadline"]) == {"sec", "nsec"}
     assert yaml.safe_load(channels[topics.JOINT_STATES].metadata["offered_qos_profiles"])[0][
         "reliability"] == "best_effort"
+
+
+def test_the_foxglove_layout_shows_what_a_recording_has() -> None:
+    """docs/foxglove/petcat_layout.json: every panel path names a recorded topic and a field
+    its message has; the 3D panel draws the URDF from /robot_description, following a frame
+    of the TF tree."""
+    import importlib
+    import json
+    import pathlib
+    import re
+
+    from petcat_msgs_py import description
+    from petcat_msgs_py.types import MOOD_LABELS
+
+    layout = json.loads((pathlib.Path(__file__).parents[1] / "docs" / "foxglove" /
+                         "petcat_layout.json").read_text())
+    panels = layout["configById"]
+
+    def leaves(node):
+        if isinstance(node, dict):
+            for value in node.values():
+                yield from leaves(value)
+        elif isinstance(node, list):
+            for value in node:
+                yield from leaves(value)
+        elif isinstance(node, str) and node in panels:
+            yield node
+
+    assert set(leaves(layout["layout"])) == set(panels), "every panel is placed, once"
+    paths = [p["value"] for cfg in panels.values() for p in cfg.get("paths", [])]
+    assert len(paths) >= 10
+    for path in paths:
+        topic, *fields = path.split(".")
+        assert topic in topics.BY_NAME, f"{path}: not a recorded topic"
+        pkg, name = topics.BY_NAME[topic].msg_type.split("/")
+        value = getattr(importlib.import_module(f"{pkg}.msg"), name)()
+        for field in fields:
+            attr, index = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", field).groups()
+            value = getattr(value, attr)  # AttributeError names a field the type lacks
+            if index is not None:
+                assert topic == topics.MOOD and int(index) < len(MOOD_LABELS), path
+    mood = [p["label"] for p in panels["Plot!mood"]["paths"]]
+    assert mood == list(MOOD_LABELS)
+    (urdf,) = [layer for layer in panels["3D!cat"]["layers"].values()
+               if layer["layerId"] == "foxglove.Urdf"]
+    assert urdf["sourceType"] == "topic" and urdf["topic"] == description.ROBOT_DESCRIPTION
+    assert panels["3D!cat"]["followTf"] in description.parse_urdf(description.urdf_text()).links
+    assert set(panels["3D!cat"]["topics"]) <= set(topics.BY_NAME)

@@ -375,3 +375,21 @@ def test_training_and_eval_smoke(reference_dir, tmp_path):
         "--out", str(out)]) == 0
     result = json.loads(out.read_text())
     assert len(result["grid"]["latency_0"]) == 2 and "inference" in result
+
+
+@pytest.mark.slow
+def test_fine_tuning_the_projects_walk_needs_no_teacher(tmp_path):
+    """A clone without the third-party teacher can still retrain walk: from models/walk.pt,
+    anchored to itself (--anchor init); asking for the teacher's stages says what to do."""
+    from petcat_skills.walk import train
+
+    missing = str(tmp_path / "no_teacher.onnx")
+    run_dir = tmp_path / "run"
+    assert train.main(["--smoke", "--init-from", "models/walk.pt", "--anchor", "init",
+                       "--teacher", missing, "--run-dir", str(run_dir),
+                       "--stages", "calibrate,finetune,final,trim,export"]) == 0
+    assert (run_dir / "walk.pt").exists()
+    with pytest.raises(FileNotFoundError, match="no_teacher.onnx"):
+        train.main(["--smoke", "--teacher", missing, "--run-dir", str(tmp_path / "r2")])
+    with pytest.raises(SystemExit, match="--init-from"):
+        train.main(["--smoke", "--anchor", "init", "--run-dir", str(tmp_path / "r3")])

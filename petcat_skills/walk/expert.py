@@ -6,9 +6,14 @@ action takes effect, so labels are latency-aware.
 ``LowSpeedExpert``: the teacher driven through the command map (command_map.py), so it also
 walks where the teacher alone stands still. It is a fixed function of (state, last action,
 command), the same map the student carries, so the student can represent it exactly.
+``FrozenPolicyExpert``: a frozen copy of a walk policy, the anchor of a fine-tune that starts
+from the project's own walk.pt and needs no third-party file.
 """
 
 from __future__ import annotations
+
+import copy
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,6 +21,9 @@ from petcat_msgs_py.types import RobotState
 from petcat_skills.observation import build_observation
 from petcat_skills.walk.command_map import CommandMap, shrunk_observation
 from petcat_skills.walk.teacher import TeacherPolicy
+
+if TYPE_CHECKING:
+    from petcat_skills.walk.network import WalkPolicy
 
 
 class TeacherExpert:
@@ -41,3 +49,16 @@ class LowSpeedExpert:
         obs = build_observation(state, last_action, command)
         gait_command, alpha = self.command_map.of_observation(obs)
         return alpha * self.teacher.act(shrunk_observation(obs, gait_command, alpha))
+
+
+class FrozenPolicyExpert:
+    """A walk policy as it was when this expert was made (later training does not move it)."""
+
+    def __init__(self, policy: WalkPolicy) -> None:
+        self.policy = copy.deepcopy(policy).eval()
+        for parameter in self.policy.parameters():
+            parameter.requires_grad_(False)
+
+    def __call__(self, state: RobotState, last_action: np.ndarray,
+                 command: np.ndarray) -> np.ndarray:
+        return self.policy.act(build_observation(state, last_action, command))

@@ -70,7 +70,7 @@ class Args:
     seed: int = 0
     threads: int = 1
     out: str = "runs/walk_eval.json"
-    record: bool = False
+    write_manifest: bool = False
     """add the summary to the models/walk.pt manifest entry"""
 
 
@@ -103,9 +103,9 @@ def fmt_result(r: ev.TrackingResult | None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.record and args.physics != "nominal":
-        print("--record writes the manifest's evaluation, which is the nominal physics'; "
-              "drop --record or --physics")
+    if args.write_manifest and args.physics != "nominal":
+        print("--write-manifest writes the manifest's evaluation, which is the nominal "
+              "physics'; drop --write-manifest or --physics")
         return 2
     shift = PhysicsShift() if args.physics == "shifted" else None
     torch.set_num_threads(args.threads)
@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1))
     print(f"\nsummary: {json.dumps(summary)}\nwrote {path} ({out['wall_s']:.0f} s)")
-    if args.record:
+    if args.write_manifest:
         entry = dict(manifest.read_manifest()["models"]["walk.pt"])
         entry.pop("sha256", None)
         entry["eval_summary"] = summary

@@ -16,9 +16,12 @@ Stages (each resumable from its files in --run-dir; rerunning skips what is done
     python scripts/train_walk.py --smoke          # seconds, for CI; never touches models/
     python scripts/train_walk.py --init-from models/walk.pt --run-dir runs/walk_delay \
         --stages calibrate,finetune,final,trim,export   # fine-tune an exported policy again
+    python scripts/train_walk.py --init-from models/walk.pt --anchor init \
+        --stages calibrate,finetune,final,trim,export   # the same without the teacher file
 
 The teacher (MuJoCo Playground's Go1 joystick policy, Apache-2.0) is used at training time
-only, by path; nothing of it is copied into the project.
+only, by path; nothing of it is copied into the project (docs/skills.md says how to export
+it to ONNX). Fine-tuning the project's own walk.pt with ``--anchor init`` needs no teacher.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from petcat_skills.walk import command_map as cmap  # noqa: E402
 from petcat_skills.walk import evaluate  # noqa: E402
 from petcat_skills.walk.distill import Dagger, DaggerConfig  # noqa: E402
 from petcat_skills.walk.env import WalkEnvConfig  # noqa: E402
-from petcat_skills.walk.expert import LowSpeedExpert  # noqa: E402
+from petcat_skills.walk.expert import FrozenPolicyExpert, LowSpeedExpert  # noqa: E402
 from petcat_skills.walk.export import PROVENANCE, export_walk, record_walk  # noqa: E402
 from petcat_skills.walk.finetune import FinetuneConfig, Finetuner  # noqa: E402
 from petcat_skills.walk.network import WalkPolicy  # noqa: E402
@@ -85,6 +88,9 @@ class Args:
     init_from: str = ""
     """an exported walk.pt to start from instead of distilling: calibrate measures its gait
     network and the fine-tune starts from it (no teacher calibration, no DAgger)"""
+    anchor: str = "teacher"
+    """what the fine-tune's behaviour-cloning term imitates: 'teacher' (through the command
+    map) or 'init', the --init-from policy as it started (no teacher file needed)"""
     export: str = "models/walk.pt"
     """where the policy goes (relative to the repository); outside models/ its manifest entry
     is written beside it instead of into models/MANIFEST.json (a candidate to evaluate)"""
@@ -157,6 +163,15 @@ def load_exported(path: pathlib.Path) -> WalkPolicy:
     return policy.eval()
 
 
+def needs_teacher(args: Args, stages: list[str]) -> bool:
+    """Whether these stages read the third-party teacher: distilling does, and so does a
+    fine-tune anchored to it; starting from an exported walk.pt with --anchor init does not."""
+    teacher_stages = {"distill"} | ({"finetune"} if args.anchor == "teacher" else set())
+    if not args.init_from:
+        teacher_stages |= {"calibrate"}
+    return bool(teacher_stages & set(stages))
+
+
 def configs(args: Args) -> tuple[cmap.CalibrationGrid, DaggerConfig, FinetuneConfig,
                                  cmap.TrimConfig]:
     grid = cmap.SMOKE_GRID if args.smoke else cmap.CalibrationGrid()
@@ -220,7 +235,12 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(stages) - set(STAGES))
     if unknown:
         raise SystemExit(f"unknown stage(s) {unknown}; choose from {list(STAGES)}")
-    teacher = TeacherPolicy(args.teacher)
+    if args.anchor not in ("teacher", "init"):
+        raise SystemExit(f"--anchor {args.anchor!r}: choose 'teacher' or 'init'")
+    if args.anchor == "init" and not args.init_from:
+        raise SystemExit("--anchor init anchors the fine-tune to the --init-from policy: "
+                         "give --init-from models/walk.pt (or another exported walk.pt)")
+    teacher = TeacherPolicy(args.teacher) if needs_teacher(args, stages) else None
     grid, dagger_cfg, finetune_cfg, trim_cfg = configs(args)
     command = "python scripts/train_walk.py " + " ".join(shlex.quote(a) for a in
                                                          (argv if argv is not None
@@ -278,7 +298,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if "finetune" in stages and not run.done("finetune"):
         student, calibration = run.load_policy("student_calibrated.pt")
-        expert = LowSpeedExpert(teacher, student.command_map)
+        expert = (FrozenPolicyExpert(student) if args.anchor == "init"
+                  else LowSpeedExpert(teacher, student.command_map))
         tuner = Finetuner(finetune_cfg, student, expert)
         ckpt = run.path("finetune.pt")
         if ckpt.exists():
@@ -347,7 +368,8 @@ def main(argv: list[str] | None = None) -> int:
             "equivalent_command": "python scripts/train_walk.py --teacher "
                                   "../shared/reference/go1_joystick_teacher.onnx   (all "
                                   "stages, the defaults above)",
-            "eval_command": "python scripts/eval_walk.py --record --out runs/walk_eval.json",
+            "eval_command": ("python scripts/eval_walk.py --write-manifest "
+                             "--out runs/walk_eval.json"),
         }
         if args.smoke:
             (run.dir / manifest.MANIFEST_NAME).unlink(missing_ok=True)
