@@ -216,6 +216,10 @@ def go1_body(pos: tuple[float, float, float] = (0.0, 0.0, START_HEIGHT)) -> str:
   {_cat_look()}
   <site name="imu" pos="{_fmt(robot.IMU_OFFSET)}" size="0.01"/>
   <site name="head" pos="0.3 0 0" size="0.01"/>
+  <!-- trackcom follows the subtree of the body it is in: here the robot, not the room's
+       furniture (a worldbody camera tracked the whole model's centre of mass) -->
+  <camera name="follow" mode="trackcom" pos="0.8 -1.4 0.355"
+          xyaxes="0.87 0.5 0 -0.2 0.35 0.92"/>
   {legs}
 </body>"""
 

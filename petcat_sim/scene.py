@@ -125,8 +125,6 @@ def build_mjcf(scene: str = "living_room") -> str:
     <geom name="floor" type="plane" size="0 0 0.01" material="floor_mat" contype="1"
           conaffinity="0" condim="3" friction="0.6 0.005 0.0001" solimp="0.9 0.95 0.001 0.5 2"/>
     <camera name="overview" pos="0 -4.2 3.4" xyaxes="1 0 0 0 0.63 0.78"/>
-    <camera name="follow" mode="trackcom" target="trunk" pos="0.8 -1.4 0.8"
-            xyaxes="0.87 0.5 0 -0.2 0.35 0.92"/>
     {statics}
     {extras}
     {go1_model.go1_body()}

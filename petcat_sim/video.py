@@ -44,6 +44,7 @@ class KinematicReplay:
         if ball is not None and self._ball is not None:
             d.qpos[self._ball:self._ball + 3] = ball
         mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)  # subtree centres of mass: what trackcom follows
         mujoco.mj_camlight(self.model, d)  # tracking cameras follow the trunk
         return d
 
