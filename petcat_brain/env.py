@@ -64,6 +64,7 @@ from petcat_brain.runner import WAIT_GET_UP, BrainRunner
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
 from petcat_runtime import manifest
+from petcat_sim.env_render import RENDER_MODES, EnvRenderer
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
 from petcat_skills import fall
@@ -173,11 +174,16 @@ class _ExecutorSink:
 class BrainEnv(gym.Env):
     """Discrete(5) skills over the 15-dim brain observation; see the module docstring."""
 
-    metadata = {"render_modes": []}
+    # A step is one decision, 1.5-4 s of sim time: about one frame per 2.75 s of it.
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 1}
 
-    def __init__(self, config: BrainEnvConfig | None = None) -> None:
+    def __init__(self, config: BrainEnvConfig | None = None,
+                 render_mode: str | None = None) -> None:
         super().__init__()
         self.config = cfg = config or BrainEnvConfig()
+        # the whole room: where the cat is, the furniture and the ball
+        self._renderer = EnvRenderer(render_mode, camera="overview")
+        self.render_mode = render_mode
         low = np.full(OBS_DIM, -np.inf, dtype=np.float32)
         high = np.full(OBS_DIM, np.inf, dtype=np.float32)
         low[0:6], high[0:6] = -1.0, 1.0  # mood
@@ -294,6 +300,13 @@ class BrainEnv(gym.Env):
                                      if k != "steps"}
             info["episode_terms"]["sim_time"] = self.physics.time - self._start_time
         return obs, float(reward), False, bool(truncated), info
+
+    def render(self) -> np.ndarray | None:
+        """The room now (render_mode "rgb_array", the "overview" camera), else None."""
+        return self._renderer.render(self.physics.model, self.physics.data)
+
+    def close(self) -> None:
+        self._renderer.close()
 
     # ------------------------------------------------------------------ pieces
     @property

@@ -39,7 +39,9 @@ from petcat_skills.cli import given_flags
 from petcat_skills.sb3_training import (
     PPO_LOSS_COLUMNS,
     TrainingProgress,
+    attach_tensorboard,
     resume_point,
+    tensorboard_dir,
     vec_env,
 )
 
@@ -66,6 +68,7 @@ class Args:
     checkpoint_every: int = 2048  # env steps between resumable checkpoints
     run_dir: str = "runs/brain"  # logs, checkpoints, curve, eval
     resume: bool = False  # continue from the newest checkpoint in run_dir
+    tensorboard_dir: str = ""  # SB3's TensorBoard logs; "" = run_dir/tensorboard, "off" = none
     eval_episodes: int = 16  # episodes per policy in the trained-vs-random comparison
     eval_seed: int = 100_000  # eval episode i uses seed eval_seed + i (never a training seed)
     install: bool = True  # copy the model to models_dir and record it in the manifest
@@ -237,6 +240,7 @@ def train(args: Args) -> dict:
     else:
         model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **ppo_kwargs)
         start, wall_before = 0, 0.0
+    attach_tensorboard(model, tensorboard_dir(run_dir, args.tensorboard_dir))
     (run_dir / "args.json").write_text(json.dumps(asdict(args), indent=2))
 
     progress = Progress(args, run_dir, start, wall_before)

@@ -29,6 +29,41 @@ PPO_LOSS_COLUMNS = ("entropy_loss", "policy_loss", "value_loss", "approx_kl",
                     "clip_fraction", "explained_variance")
 
 PROGRESS_FILE = "progress.json"
+#: ``tensorboard_dir`` of a training's arguments: "" logs under the run directory, "off" not
+#: at all.
+TENSORBOARD_SUBDIR = "tensorboard"
+TENSORBOARD_OFF = "off"
+
+
+def tensorboard_dir(run_dir: pathlib.Path, choice: str) -> pathlib.Path | None:
+    """Where a training writes its TensorBoard events: ``choice`` as a path, ``run_dir /
+    tensorboard`` for "", None for "off"."""
+    if choice == TENSORBOARD_OFF:
+        return None
+    return pathlib.Path(choice) if choice else pathlib.Path(run_dir) / TENSORBOARD_SUBDIR
+
+
+def attach_tensorboard(model: Any, log_dir: pathlib.Path | None) -> pathlib.Path | None:
+    """Give ``model`` an SB3 logger that writes TensorBoard events into ``log_dir`` (SB3's
+    own ``train/*``, ``rollout/*`` and ``time/*`` values, stepped by env steps); the
+    directory, or None when off or the ``tensorboard`` package is missing (a training never
+    fails for want of its charts, so that is a printed note, not an error).
+
+    One directory per run rather than SB3's ``PPO_1``, ``PPO_2``...: a resumed run appends
+    a new events file there and its steps continue, so TensorBoard shows one curve."""
+    if log_dir is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401  (SB3's TensorBoard format needs it)
+    except ImportError:
+        print(f"note: no TensorBoard logs in {log_dir}: the tensorboard package is not "
+              "installed (pip install -e '.[train]')", flush=True)
+        return None
+    from stable_baselines3.common.logger import configure
+
+    log_dir.mkdir(parents=True, exist_ok=True)
+    model.set_logger(configure(str(log_dir), ["tensorboard"]))
+    return log_dir
 
 
 def vec_env(make_env: Callable[[int], Any], n_envs: int, seed: int, subprocesses: bool,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import shutil
@@ -279,6 +280,17 @@ def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
                             models_dir=str(models)))
     assert resumed["env_steps"] == 128
     assert json.loads((run / "checkpoints/progress.json").read_text())["step"] == 128
+    # SB3's TensorBoard logger: one events file per run of the training, in one directory
+    # (the dev extra installs tensorboard; without it the training only prints a note)
+    events = sorted((run / "tensorboard").glob("events.out.tfevents.*"))
+    if importlib.util.find_spec("tensorboard") is None:
+        assert not events
+    else:
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        assert len(events) == 2, events
+        tags = EventAccumulator(str(events[-1])).Reload().Tags()["scalars"]
+        assert "time/fps" in tags, tags
     entry = manifest.read_manifest(models)["models"]["brain.zip"]
     assert entry["env_steps"] == 128 and entry["train_wall_s"] > 0
     assert "mean_episode_reward" in entry["eval"]["trained"]

@@ -4,6 +4,7 @@ evaluation on a few episodes."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import pathlib
 import subprocess
@@ -214,6 +215,9 @@ def test_smoke_training_exports_a_verified_policy(smoke_run: pathlib.Path):
     assert max(meta.kd) <= robot.KD_MAX
     entry = manifest.read_manifest(smoke_run)["models"]["crouch.pt"]
     assert "train_crouch.py --smoke" in entry["command"]
+    # SB3's TensorBoard logger writes under the run directory (the dev extra installs it)
+    events = list((smoke_run / "tensorboard").glob("events.out.tfevents.*"))
+    assert bool(events) == (importlib.util.find_spec("tensorboard") is not None), events
     assert entry["training_wall_time_s"] > 0 and "eval" in entry
     # what the executor's PolicySkill commands is the env's joint command of the action
     env = CrouchEnv(eval_config(), seed=2)

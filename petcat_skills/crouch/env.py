@@ -38,6 +38,7 @@ import numpy as np
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_sim import go1_model
+from petcat_sim.env_render import RENDER_MODES, EnvRenderer
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
@@ -261,10 +262,14 @@ class CrouchEnv(gym.Env):
     """Trunk-height tracking on flat ground. Observation: the shared 46-dim observation.
     Action: 12 residuals in [-1, 1] around ``nominal_pose(h)``."""
 
-    metadata = {"render_modes": []}
+    # one frame per control period
+    metadata = {"render_modes": RENDER_MODES, "render_fps": int(round(1 / robot.CONTROL_DT))}
 
-    def __init__(self, config: CrouchEnvConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: CrouchEnvConfig | None = None, seed: int = 0,
+                 render_mode: str | None = None) -> None:
         self.config = config or CrouchEnvConfig()
+        self._renderer = EnvRenderer(render_mode)
+        self.render_mode = render_mode
         self.core = PhysicsCore("flat", seed=seed)
         self.randomizer = ModelRandomizer(self.core.model, self.config.randomization)
         self.shift = (ShiftedPhysics(self.core, self.config.physics_shift)
@@ -359,6 +364,13 @@ class CrouchEnv(gym.Env):
         lowest = min(site.xpos[2] for site in self._feet) - go1_model.FOOT_RADIUS
         self._base.qpos[2] += drop - lowest
         mujoco.mj_forward(self.core.model, self.core.data)
+
+    def render(self) -> np.ndarray | None:
+        """The current frame (render_mode "rgb_array", the "follow" camera), else None."""
+        return self._renderer.render(self.core.model, self.core.data)
+
+    def close(self) -> None:
+        self._renderer.close()
 
     def observe(self) -> np.ndarray:
         """The policy's observation of the current state (noisy as configured)."""

@@ -51,7 +51,9 @@ from petcat_skills.policy import load_policy_file  # noqa: E402
 from petcat_skills.sb3_training import (  # noqa: E402
     PPO_LOSS_COLUMNS,
     TrainingProgress,
+    attach_tensorboard,
     resume_point,
+    tensorboard_dir,
     vec_env,
 )
 
@@ -78,6 +80,7 @@ class Args:
     checkpoint_every: int = 100_000  # env steps between resumable checkpoints
     run_dir: str = "runs/crouch"  # logs, checkpoints, curve, eval, exported policy
     resume: bool = False  # continue from the newest checkpoint in run_dir
+    tensorboard_dir: str = ""  # SB3's TensorBoard logs; "" = run_dir/tensorboard, "off" = none
     max_train_minutes: float = 0.0  # >0: stop training at the first update past this
     eval_episodes: int = 100  # episodes of the final evaluation (issue 5: 100)
     eval_seed: int = 0  # seed of the evaluation episodes
@@ -270,6 +273,7 @@ def train(args: Args, command: str) -> dict:
         model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0,
                     **ppo_kwargs(args))
         start, wall_before, commands = 0, 0.0, []
+    attach_tensorboard(model, tensorboard_dir(run_dir, args.tensorboard_dir))
     commands.append(command)
     (run_dir / "args.json").write_text(json.dumps({**asdict(args), "commands": commands},
                                                   indent=2))

@@ -25,6 +25,7 @@ import numpy as np
 
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import MotorCommand, RobotState
+from petcat_sim.env_render import RENDER_MODES, EnvRenderer
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.physics_shift import PhysicsShift, ShiftedPhysics
 from petcat_sim.randomization import NOMINAL, ModelRandomizer, RandomizationConfig
@@ -193,11 +194,15 @@ class WalkEnv(gym.Env):
     """Velocity tracking on flat ground. Observation: the shared 48-dim observation.
     Action: 12 joint offsets in [-1, 1] (q* = HOME_POSE + 0.5 a)."""
 
-    metadata = {"render_modes": []}
+    # one frame per control period
+    metadata = {"render_modes": RENDER_MODES, "render_fps": int(round(1 / robot.CONTROL_DT))}
 
     def __init__(self, config: WalkEnvConfig | None = None, seed: int = 0,
-                 velocity_estimator: VelocityEstimator | None = None) -> None:
+                 velocity_estimator: VelocityEstimator | None = None,
+                 render_mode: str | None = None) -> None:
         self.config = config or WalkEnvConfig()
+        self._renderer = EnvRenderer(render_mode)
+        self.render_mode = render_mode
         #: where the observation's velocity block comes from: this estimator (updated on
         #: every observation, as the executor does), or the odometry twist when None
         self.velocity_estimator = velocity_estimator
@@ -229,6 +234,8 @@ class WalkEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        # gymnasium's np_random (the env draws from its own self.rng, seeded the same way)
+        super().reset(seed=seed)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         self._reset_state()
@@ -246,6 +253,13 @@ class WalkEnv(gym.Env):
         if cfg.push.speed > 0:
             self._next_push_time = self.core.time + self.rng.uniform(*cfg.push.interval)
         return self.observe(), {}
+
+    def render(self) -> np.ndarray | None:
+        """The current frame (render_mode "rgb_array", the "follow" camera), else None."""
+        return self._renderer.render(self.core.model, self.core.data)
+
+    def close(self) -> None:
+        self._renderer.close()
 
     def observe(self) -> np.ndarray:
         """The policy's observation of the current state (noisy as configured)."""
