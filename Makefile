@@ -13,6 +13,9 @@ STAMP := $(VENV)/.petcat-installed
 ifeq ($(ROS_DISTRO),jazzy)
 VENV_FLAGS := --system-site-packages
 EXTRAS := dev,train,record
+# colcon builds with this venv's setuptools: pyproject's SPDX license string needs >= 77,
+# colcon-core wants < 80 (Jazzy's own is 68).
+COLCON_SETUPTOOLS := "setuptools>=77,<80"
 else
 VENV_FLAGS :=
 EXTRAS := ros,dev,train,record
@@ -22,7 +25,7 @@ endif
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV_FLAGS) $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --upgrade pip $(COLCON_SETUPTOOLS)
 	$(PY) -m pip install --quiet -e ".[$(EXTRAS)]"
 	$(PY) -c "import rclpy, mujoco, torch, stable_baselines3; print('petcat: environment ready,', 'rclpy from', rclpy.__file__)"
 	touch $@
