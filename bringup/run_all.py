@@ -5,6 +5,7 @@
     python bringup/run_all.py --duration 60 --seed 1
     python bringup/run_all.py --no-brain           # drive it yourself via /petcat/skill, /cmd_vel
     python bringup/run_all.py --no-sim             # bring your own robot driver
+    python bringup/run_all.py --web                # and watch it at http://127.0.0.1:8080/
 
 Discovery is local only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on ROS_DOMAIN_ID 42 unless
 you set those variables yourself. Prints a live status line once a second and a summary at
@@ -18,6 +19,7 @@ import importlib.util
 import os
 import pathlib
 import signal
+import socket
 import sys
 import time
 
@@ -37,9 +39,13 @@ from petcat_runtime.params import ConfigError  # noqa: E402
 from petcat_runtime.realtime import MAX_PRIORITY  # noqa: E402
 
 DEFAULT_DOMAIN_ID = "42"
+DEFAULT_WEB_PORT = 8080
+DEFAULT_WEB_HOST = "127.0.0.1"
 #: SCHED_FIFO priority of the sim and the executor in realtime mode: on 2 shared cores it
 #: takes the executor's p99 period jitter from 6.9 to 1.7 ms (petcat_runtime.realtime).
 DEFAULT_REALTIME_PRIORITY = 80
+#: The robot-state node subscribes to /joint_states only where tf2_msgs exists (live /tf).
+LIVE_TF = importlib.util.find_spec("tf2_msgs") is not None
 NODE_PACKAGES = {"sim": "petcat_sim", "skills": "petcat_skills", "brain": "petcat_brain"}
 #: Lockstep: wall seconds the skill executor (whose commands move sim time) is held back at
 #: most while the brain loads its policy and skill models.
@@ -78,6 +84,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    f"--clock realtime (default {DEFAULT_REALTIME_PRIORITY}; 0 = normal "
                    "scheduling; needs root or CAP_SYS_NICE, else they warn and run normally). "
                    "Lockstep runs at normal priority")
+    p.add_argument("--web", action="store_true",
+                   help="serve a live web view (3D cat, mode, skill, mood; docs/web_view.md) "
+                   "at http://WEB_HOST:WEB_PORT/ (needs the 'web' extra: viser)")
+    p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, metavar="PORT",
+                   help=f"port of the web view (default {DEFAULT_WEB_PORT})")
+    p.add_argument("--web-host", default=DEFAULT_WEB_HOST, metavar="HOST",
+                   help=f"address the web view binds (default {DEFAULT_WEB_HOST}: this "
+                   "machine only; from elsewhere use ssh -L, see docs/web_view.md)")
     p.add_argument("--quiet", action="store_true", help="no live status line")
     args = p.parse_args(argv)
     if args.duration < 0:
@@ -95,7 +109,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--personality: {exc}")
     if args.personality not in bundled():  # a file: the brain runs in another directory
         args.personality = str(pathlib.Path(args.personality).resolve())
+    if args.web:
+        check_web(p, args)
     return args
+
+
+def check_web(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse a --web that cannot serve where the banner says: viser missing, or the port
+    taken (viser would quietly move to the next free port)."""
+    if importlib.util.find_spec("viser") is None:
+        p.error("--web needs viser: pip install -e '.[web]'")
+    if not 1 <= args.web_port <= 65535:
+        p.error(f"--web-port {args.web_port}: must be 1-65535")
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        # as viser's server binds: a port left in TIME_WAIT by a previous run is free
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((args.web_host, args.web_port))
+        except OSError as exc:
+            p.error(f"--web-port {args.web_port} on {args.web_host}: {exc.strerror}; pick "
+                    "another port")
 
 
 def check_config(p: argparse.ArgumentParser, path: pathlib.Path) -> None:
@@ -128,7 +161,7 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
     if not args.no_sim:
         # Hold sim time until the skill executor and any recorder/camera have subscribed, so
         # they all see the run from its first state.
-        listeners = 1 + bool(args.record) + bool(args.video)
+        listeners = 1 + bool(args.record) + bool(args.video) + LIVE_TF + bool(args.web)
         sim = ["-p", f"clock_mode:={args.clock}", "-p", f"seed:={args.seed}",
                "-p", f"wait_for_subscribers:={listeners}", *priority]
         if args.viewer:
@@ -138,6 +171,8 @@ def node_specs(args: argparse.Namespace) -> list[NodeSpec]:
         specs.append(NodeSpec("driver", ["/bin/sh", "-c", args.driver]))
     specs.append(NodeSpec("skills", [py, "-m", "petcat_skills", "--ros-args", *params,
                                      *sim_time, *priority]))
+    specs.append(NodeSpec("robot_state", [py, "-m", "bringup.robot_state", "--ros-args",
+                                          *sim_time]))
     if not args.no_brain:
         specs.append(NodeSpec("brain", [py, "-m", "petcat_brain", "--ros-args", *params,
                                         *sim_time, "-p", f"seed:={args.seed}",
@@ -166,12 +201,27 @@ def observer_specs(args: argparse.Namespace) -> list[NodeSpec]:
     py = sys.executable
     specs = []
     if args.record:
+        # A robot driver (--no-sim) publishes no /clock: stamp the recording with wall time.
+        clock = ["--wall-clock"] if args.no_sim else []
         specs.append(NodeSpec("record", [py, "-m", "bringup.record", "--output",
-                                         str(args.record)], respawn=False))
+                                         str(args.record), *clock], respawn=False))
     if args.video:
         specs.append(NodeSpec("video", [py, "-m", "bringup.video", "--output",
                                         str(args.video)], respawn=False))
     return specs
+
+
+def web_specs(args: argparse.Namespace) -> list[NodeSpec]:
+    """The live web view (bringup/web_view.py): a view, so a crash restarts it."""
+    if not args.web:
+        return []
+    return [NodeSpec("web", [sys.executable, "-m", "bringup.web_view", "--host", args.web_host,
+                             "--port", str(args.web_port)])]
+
+
+def web_url(args: argparse.Namespace) -> str:
+    host = "127.0.0.1" if args.web_host in ("0.0.0.0", "::", "") else args.web_host
+    return f"http://{host}:{args.web_port}/"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -187,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[run_all] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} discovery={discovery} "
           f"({transport.describe()}); watch with: "
           f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} python bringup/echo.py /petcat/mode")
+    if args.web:
+        print(f"[run_all] web view: {web_url(args)} (from another machine: ssh -L "
+              f"{args.web_port}:127.0.0.1:{args.web_port} THIS_HOST, then open "
+              f"http://127.0.0.1:{args.web_port}/)", flush=True)
 
     stop_requested = {"signal": None}
 
@@ -200,9 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     supervisor = Supervisor(node_specs(args), log_dir=log_dir)
     # The camera may still be rendering queued frames when the run ends: give it time.
     observers = Supervisor(observer_specs(args), log_dir=log_dir, sigint_grace=600.0)
+    # Its own supervisor, with the nodes' short stop graces (not the camera's 600 s).
+    web = Supervisor(web_specs(args), log_dir=log_dir)
     monitor = Monitor(live=not args.quiet)
     started = time.monotonic()
     observers.start()
+    web.start()
     held = held_until_brain_ready(args)
     supervisor.start(skip=held)
     # Without /clock (no sim) durations count wall time; with a sim, simulated time, with a
@@ -213,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         while stop_requested["signal"] is None:
             monitor.spin_once(0.1)
             supervisor.poll()
+            web.poll()
             monitor.tick(supervisor)
             waited = time.monotonic() - started
             if held and (monitor.brain_ready or waited > BRAIN_READY_WAIT):
@@ -226,8 +284,12 @@ def main(argv: list[str] | None = None) -> int:
                           flush=True)
                 supervisor.start()
                 held = set()
-            elapsed = monitor.simulated if monitor.sim_time is not None else (
-                time.monotonic() - started)
+            # With a sim, a duration is simulated time even before the first /clock: a
+            # lockstep sim holds t = 0 until the executor has loaded its policies.
+            if monitor.sim_time is not None:
+                elapsed = monitor.simulated
+            else:
+                elapsed = 0.0 if not args.no_sim else time.monotonic() - started
             if args.duration and elapsed >= args.duration:
                 break
             if wall_cap and time.monotonic() - started > wall_cap:
@@ -239,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.monotonic()
         codes = supervisor.stop()
         print(f"[run_all] stopped {len(codes)} node(s) in {time.monotonic() - t0:.2f} s")
+        web.stop()
         observers.stop()
         monitor.close()
     print(monitor.summary(time.monotonic() - started, supervisor))

@@ -67,7 +67,11 @@ def test_run_all_flags_are_the_parameters_run_all_passes_itself():
     nodes = {"sim": SimConfig.node_name, "skills": ExecutorConfig.node_name,
              "brain": BrainParams.node_name}
     passed = set()
-    for spec in node_specs(parse_args(["--viewer"])):
+    specs = node_specs(parse_args(["--viewer"]))
+    # The robot-state publisher has no parameter table: it is passed use_sim_time only.
+    (robot_state,) = [s for s in specs if s.name == "robot_state"]
+    assert [a for a in robot_state.argv if ":=" in a] == ["use_sim_time:=true"]
+    for spec in (s for s in specs if s.name in nodes):
         argv = spec.argv
         passed |= {(nodes[spec.name], argv[i + 1].split(":=")[0])
                    for i, a in enumerate(argv[:-1]) if a == "-p"}
