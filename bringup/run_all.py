@@ -236,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     discovery = "LOCALHOST" if local else os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
     print(f"[run_all] ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} discovery={discovery} "
           f"({transport.describe()}); watch with: "
-          f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} python bringup/echo.py /petcat/mode")
+          f"petcat echo /petcat/mode (or ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+          f"ROS_AUTOMATIC_DISCOVERY_RANGE={discovery} ros2 topic echo /petcat/mode)")
     if args.web:
         print(f"[run_all] web view: {web_url(args)} (from another machine: ssh -L "
               f"{args.web_port}:127.0.0.1:{args.web_port} THIS_HOST, then open "
@@ -251,7 +252,9 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
 
     log_dir = str(args.log_dir) if args.log_dir else None
-    supervisor = Supervisor(node_specs(args), log_dir=log_dir)
+    specs = node_specs(args)
+    with_sim = any(spec.name == "sim" for spec in specs)
+    supervisor = Supervisor(specs, log_dir=log_dir)
     # The camera may still be rendering queued frames when the run ends: give it time.
     observers = Supervisor(observer_specs(args), log_dir=log_dir, sigint_grace=600.0)
     # Its own supervisor, with the nodes' short stop graces (not the camera's 600 s).
@@ -289,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
             if monitor.sim_time is not None:
                 elapsed = monitor.simulated
             else:
-                elapsed = 0.0 if not args.no_sim else time.monotonic() - started
+                elapsed = 0.0 if with_sim else time.monotonic() - started
             if args.duration and elapsed >= args.duration:
                 break
             if wall_cap and time.monotonic() - started > wall_cap:
