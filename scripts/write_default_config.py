@@ -16,6 +16,7 @@ import pathlib
 import sys
 
 from bringup.node_config import DEFAULT_PATH, render_default
+from petcat_runtime.generated import write_or_check
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,18 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check", action="store_true",
                    help="do not write; exit 1 if the file differs from what would be written")
     args = p.parse_args(argv)
-    text = render_default()
-    current = args.output.read_text() if args.output.exists() else None
-    if args.check:
-        if current != text:
-            print(f"{args.output} is out of date: run python scripts/write_default_config.py")
-            return 1
-        print(f"{args.output} is up to date")
-        return 0
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(text)
-    print(f"wrote {args.output} ({'unchanged' if current == text else 'updated'})")
-    return 0
+    return write_or_check(args.output, render_default(), args.check,
+                          "python scripts/write_default_config.py")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import argparse
 import pathlib
 import sys
 
+from petcat_runtime.generated import write_or_check
 from petcat_sim.urdf import build_urdf, committed_urdf_path
 
 
@@ -25,18 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check", action="store_true",
                    help="do not write; exit 1 if the file differs from what would be written")
     args = p.parse_args(argv)
-    text = build_urdf()
-    current = args.output.read_text() if args.output.exists() else None
-    if args.check:
-        if current != text:
-            print(f"{args.output} is out of date: run python scripts/write_urdf.py")
-            return 1
-        print(f"{args.output} is up to date")
-        return 0
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(text)
-    print(f"wrote {args.output} ({'unchanged' if current == text else 'updated'})")
-    return 0
+    return write_or_check(args.output, build_urdf(), args.check, "python scripts/write_urdf.py")
 
 
 if __name__ == "__main__":

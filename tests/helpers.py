@@ -13,6 +13,42 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 from bringup.child import ChildProcess, ros_node_command  # noqa: E402
 
 
+def _ppid(pid: int) -> int | None:
+    try:
+        return int(pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def descendants(root: int) -> set[int]:
+    """Every live process below ``root`` (the nodes run in their own sessions, so process
+    groups do not find them: parent links do)."""
+    parents = {}
+    for entry in pathlib.Path("/proc").iterdir():
+        if entry.name.isdigit():
+            parent = _ppid(int(entry.name))
+            if parent is not None:
+                parents[int(entry.name)] = parent
+    found, frontier = set(), {root}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pids: set[int]) -> set[int]:
+    """The processes of ``pids`` that still run (not gone, not zombies)."""
+    out = set()
+    for pid in pids:
+        try:
+            state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.add(pid)
+    return out
+
+
 class SimProcess(ChildProcess):
     """``python -m petcat_sim --ros-args -p ...`` with its output kept for failure reports."""
 

@@ -8,7 +8,6 @@ Runs on the private ROS_DOMAIN_ID tests/conftest.py sets (inherited by the child
 from __future__ import annotations
 
 import os
-import pathlib
 import re
 import signal
 import subprocess
@@ -20,7 +19,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from helpers import REPO  # noqa: E402
+from helpers import REPO, alive, descendants  # noqa: E402
 
 from bringup.child import stop_processes  # noqa: E402
 from petcat_msgs_py import topics  # noqa: E402
@@ -35,41 +34,6 @@ GRAPH_TOPICS = [t.name for t in topics.CONTRACT if t.name != topics.CMD_VEL]
 RATES_HZ = {topics.JOINT_STATES: 250.0, topics.IMU: 250.0, topics.ODOM: 250.0,
             topics.CLOCK: 250.0, topics.MOTOR_COMMAND: 50.0, topics.PLAY_TARGET: 20.0}
 RATE_TOLERANCE = 0.2
-
-
-def _ppid(pid: int) -> int | None:
-    try:
-        return int(pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-def descendants(root: int) -> set[int]:
-    """Every live process below ``root`` (the nodes run in their own sessions, so process
-    groups do not find them: parent links do)."""
-    parents = {}
-    for entry in pathlib.Path("/proc").iterdir():
-        if entry.name.isdigit():
-            parent = _ppid(int(entry.name))
-            if parent is not None:
-                parents[int(entry.name)] = parent
-    found, frontier = set(), {root}
-    while frontier:
-        frontier = {p for p, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
-
-
-def alive(pids: set[int]) -> set[int]:
-    out = set()
-    for pid in pids:
-        try:
-            state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z":
-            out.add(pid)
-    return out
 
 
 class ProbeNode:

@@ -32,6 +32,7 @@ import urllib.request
 import mujoco
 import numpy as np
 import pytest
+from helpers import alive, descendants
 
 from bringup.child import stop_processes
 from bringup.web_state import ModeTimeline, MoodHistory, RobotScene
@@ -295,36 +296,6 @@ def test_the_view_outlives_bad_messages_and_stops_on_sigint(ros_context) -> None
 
 
 # --------------------------------------------------------------------------- the graph
-
-
-def _ppid(pid: int) -> int | None:
-    try:
-        return int(pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-def descendants(root: int) -> set[int]:
-    """Every live process below ``root`` (the nodes run in sessions of their own)."""
-    parents = {int(e.name): _ppid(int(e.name)) for e in pathlib.Path("/proc").iterdir()
-               if e.name.isdigit()}
-    found, frontier = set(), {root}
-    while frontier:
-        frontier = {p for p, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
-
-
-def alive(pids: set[int]) -> set[int]:
-    out = set()
-    for pid in pids:
-        try:
-            stat = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if stat != "Z":
-            out.add(pid)
-    return out
 
 
 def http_answers(url: str) -> bool:
