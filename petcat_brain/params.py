@@ -74,7 +74,8 @@ class BrainParams(ParameterTable):
         except ValueError as exc:
             raise ConfigError(str(exc), "decision_period") from None
         try:
-            load_personality(self.personality)
+            # Kept: the node runs on the file as it was checked, not as it is later.
+            object.__setattr__(self, "_personality", load_personality(self.personality))
         except PersonalityError as exc:
             raise ConfigError(str(exc), "personality") from None
         if not self.attractor_enabled:
@@ -92,7 +93,9 @@ class BrainParams(ParameterTable):
 
     @property
     def loaded_personality(self) -> Personality:
-        return load_personality(self.personality)
+        """The personality ``check`` validated (loaded now if the table was never checked)."""
+        loaded = getattr(self, "_personality", None)
+        return loaded if loaded is not None else load_personality(self.personality)
 
     @property
     def forced(self) -> Mode | None:

@@ -163,6 +163,20 @@ def load_exported(path: pathlib.Path) -> WalkPolicy:
     return policy.eval()
 
 
+def recalibrate(run: Run, grid: cmap.CalibrationGrid, seed: int, stage: str, source: str,
+                calibration_file: str, output: str, kept_key: str) -> None:
+    """Measure ``source``'s gait over the grid again and give it the merged command map
+    (cells the new measurement cannot fill keep the previous table's)."""
+    t0 = time.perf_counter()
+    student, previous = run.load_policy(source)
+    calibration, replaced = cmap.merge_calibrations(
+        cmap.calibrate(student.gait, grid, seed=seed), previous)
+    run.path(calibration_file).write_text(json.dumps(calibration))
+    run.save_policy(output, with_map(student, calibration), calibration)
+    run.finish(stage, time.perf_counter() - t0, **{kept_key: replaced})
+    print(f"{stage}: {time.perf_counter() - t0:.0f} s", flush=True)
+
+
 def needs_teacher(args: Args, stages: list[str]) -> bool:
     """Whether these stages read the third-party teacher: distilling does, and so does a
     fine-tune anchored to it; starting from an exported walk.pt with --anchor init does not."""
@@ -287,14 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         run.finish("distill", dagger.wall_time, samples=len(dagger.data))
 
     if "recalibrate" in stages and not run.done("recalibrate"):
-        t0 = time.perf_counter()
-        student, previous = run.load_policy("student_distilled.pt")
-        calibration, replaced = cmap.merge_calibrations(
-            cmap.calibrate(student.gait, grid, seed=args.seed), previous)
-        run.path("calibration_student.json").write_text(json.dumps(calibration))
-        run.save_policy("student_calibrated.pt", with_map(student, calibration), calibration)
-        run.finish("recalibrate", time.perf_counter() - t0, kept_from_teacher=replaced)
-        print(f"recalibrate: {time.perf_counter() - t0:.0f} s", flush=True)
+        recalibrate(run, grid, args.seed, "recalibrate", "student_distilled.pt",
+                    "calibration_student.json", "student_calibrated.pt", "kept_from_teacher")
 
     if "finetune" in stages and not run.done("finetune"):
         student, calibration = run.load_policy("student_calibrated.pt")
@@ -311,14 +319,8 @@ def main(argv: list[str] | None = None) -> int:
         run.finish("finetune", tuner.wall_time, steps=tuner.steps)
 
     if "final" in stages and not run.done("final"):
-        t0 = time.perf_counter()
-        student, previous = run.load_policy("student_finetuned.pt")
-        calibration, replaced = cmap.merge_calibrations(
-            cmap.calibrate(student.gait, grid, seed=args.seed), previous)
-        run.path("calibration_final.json").write_text(json.dumps(calibration))
-        run.save_policy("student_final.pt", with_map(student, calibration), calibration)
-        run.finish("final", time.perf_counter() - t0, kept_from_previous=replaced)
-        print(f"final recalibration: {time.perf_counter() - t0:.0f} s", flush=True)
+        recalibrate(run, grid, args.seed, "final", "student_finetuned.pt",
+                    "calibration_final.json", "student_final.pt", "kept_from_previous")
 
     if "trim" in stages and not run.done("trim"):
         t0 = time.perf_counter()
