@@ -12,13 +12,13 @@ STAMP := $(VENV)/.petcat-installed
 
 ifeq ($(ROS_DISTRO),jazzy)
 VENV_FLAGS := --system-site-packages
-EXTRAS := dev,train,record
+EXTRAS := dev,train,record,web
 # colcon builds with this venv's setuptools: pyproject's SPDX license string needs >= 77,
 # colcon-core wants < 80 (Jazzy's own is 68).
 COLCON_SETUPTOOLS := "setuptools>=77,<80"
 else
 VENV_FLAGS :=
-EXTRAS := ros,dev,train,record
+EXTRAS := ros,dev,train,record,web
 endif
 
 .PHONY: setup run test lint clean

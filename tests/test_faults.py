@@ -227,7 +227,7 @@ class TestRunningGraph:
         assert sim_clock_rows and all(r["pass"] for r in sim_clock_rows), context
         assert len(graph.supervisor.restart_events) == len(plan)
         assert obs.audit.bad_total == 0 and obs.sim_rejections.total == 0
-        assert graph.tracebacks() == {"sim": 0, "skills": 0, "brain": 0}
+        assert graph.tracebacks() == {"sim": 0, "skills": 0, "robot_state": 0, "brain": 0}
 
     def test_paused_sim_executor_damps_reports_error_and_recovers(self, graph):
         obs, sim = graph.observer, graph.supervisor.pid("sim")
@@ -285,7 +285,7 @@ class TestRunningGraph:
         assert graph.spin(lambda: graph.under_brain_control(reset_at), 15.0)
         brain = obs.report("brain")
         assert brain is not None and int(brain.values.get("decision_errors", "0")) == 0
-        assert graph.tracebacks() == {"sim": 0, "skills": 0, "brain": 0}
+        assert graph.tracebacks() == {"sim": 0, "skills": 0, "robot_state": 0, "brain": 0}
         assert not graph.supervisor.restart_events or all(
             code == -signal.SIGKILL for _, _, code in graph.supervisor.restart_events)
 
