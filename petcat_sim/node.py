@@ -118,7 +118,7 @@ class StateMessages:
         v.x, v.y, v.z = state.base.angular_velocity.tolist()
 
 
-#: Wall seconds the realtime loop waits at most for ``wait_for_subscribers``.
+#: Wall seconds the sim holds time at 0 at most for ``wait_for_subscribers``.
 SUBSCRIBER_WAIT_LIMIT = 15.0
 
 
@@ -159,6 +159,7 @@ class SimNode(Node):
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._started_at: float | None = None
+        self._holding = self.config.wait_for_subscribers > 0
 
     # ------------------------------------------------------------------ lifecycle
     def start(self, viewer: object | None = None) -> None:
@@ -182,16 +183,24 @@ class SimNode(Node):
                                f"initial pose {c.initial_pose})")
 
     def _wait_for_subscribers(self) -> None:
-        wanted = self.config.wait_for_subscribers
         deadline = time.monotonic() + SUBSCRIBER_WAIT_LIMIT
-        while (self._pub_joint.get_subscription_count() < wanted and not self._stop.is_set()
-               and time.monotonic() < deadline):
-            time.sleep(0.01)
-        have = self._pub_joint.get_subscription_count()
-        if have < wanted:
-            self.get_logger().warning(
-                f"starting with {have} of {wanted} /joint_states subscribers after "
-                f"{SUBSCRIBER_WAIT_LIMIT:g} s (wait_for_subscribers)")
+        while self._still_holding() and not self._stop.is_set():
+            time.sleep(max(0.0, min(0.01, deadline - time.monotonic())))
+
+    def _still_holding(self) -> bool:
+        """Whether sim time still waits for ``wait_for_subscribers`` (False once they are
+        there or the limit has passed, with a warning then)."""
+        if not self._holding:
+            return False
+        wanted, have = self.config.wait_for_subscribers, self._pub_joint.get_subscription_count()
+        waited = time.monotonic() - (self._started_at or time.monotonic())
+        if have >= wanted or waited >= SUBSCRIBER_WAIT_LIMIT:
+            self._holding = False
+            if have < wanted:
+                self.get_logger().warning(
+                    f"starting with {have} of {wanted} /joint_states subscribers after "
+                    f"{SUBSCRIBER_WAIT_LIMIT:g} s (wait_for_subscribers)")
+        return self._holding
 
     def _physics_thread(self) -> None:
         try:
@@ -261,6 +270,8 @@ class SimNode(Node):
             if line:
                 self.get_logger().error(line)
             return
+        if self.runner.lockstep and self._still_holding():
+            return  # a lockstep sim's time moves with commands: held, it stays at t = 0
         self.runner.on_command(cmd)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response

@@ -90,9 +90,9 @@ class SimConfig(ParameterTable):
                             "interrupted", low=0.0, high=1e7)
     viewer: bool = param(False, "open MuJoCo's passive viewer (needs a display)")
     wait_for_subscribers: int = param(
-        0, "realtime mode: hold sim time at 0 until /joint_states has this many subscribers "
-        "(at most 15 s of wall time), so recorders and cameras started alongside see the whole "
-        "run; 0 starts at once", low=0, high=32)
+        0, "hold sim time at 0 until /joint_states has this many subscribers (at most 15 s "
+        "of wall time; lockstep: motor commands are not executed until then), so recorders "
+        "and cameras started alongside see the whole run; 0 starts at once", low=0, high=32)
 
 
 class SimSink(Protocol):

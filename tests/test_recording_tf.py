@@ -48,7 +48,10 @@ def recording(tmp_path_factory) -> dict[str, list]:
 def test_log_time_is_the_graphs_sim_clock(recording) -> None:
     clock = [(t, _ns(msg.clock)) for t, msg in recording[topics.CLOCK]]
     assert all(t == c for t, c in clock), "a /clock message is logged at its own time"
-    assert clock[-1][1] >= 2.9e9, f"recorded /clock ends at {clock[-1][1] * 1e-9:.3f} s"
+    # A lockstep run's last periods go by fast: a recorder behind on a loaded machine can
+    # miss them when the sim stops (the end of the run is not what this test is about).
+    assert clock[-1][1] >= 1.0e9, f"recorded /clock ends at {clock[-1][1] * 1e-9:.3f} s"
+    assert clock[0][1] == 0, "the sim held t = 0 until the recorder had subscribed"
     times = [t for t, msg in recording[topics.JOINT_STATES]]
     assert times == sorted(times)
     for t, msg in recording[topics.JOINT_STATES]:

@@ -60,9 +60,9 @@ petcat_sim:
     # open MuJoCo's passive viewer (needs a display)
     # viewer: false  # run_all.py: use --viewer
 
-    # realtime mode: hold sim time at 0 until /joint_states has this many subscribers (at most
-    # 15 s of wall time), so recorders and cameras started alongside see the whole run; 0
-    # starts at once
+    # hold sim time at 0 until /joint_states has this many subscribers (at most 15 s of wall
+    # time; lockstep: motor commands are not executed until then), so recorders and cameras
+    # started alongside see the whole run; 0 starts at once
     # range [0, 32]
     # wait_for_subscribers: 0  # run_all.py: use --record/--video (counts the listeners)
 
