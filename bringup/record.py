@@ -135,13 +135,20 @@ def _tf_dict(transforms, t_ns: int) -> dict:
         for t in transforms]}
 
 
+def _message_class(name: str) -> type:
+    """The rclpy message class of a contract topic."""
+    import importlib
+
+    pkg, msg = topics.BY_NAME[name].msg_type.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), msg)
+
+
 class McapRecorder:
     """Subscribes (raw) to the contract topics and appends their bytes to an MCAP file, with
     the robot description and TF tree derived from the recorded joint states and odometry."""
 
     def __init__(self, node, output: pathlib.Path, topic_names: list[str] | None = None,
                  wall_clock: bool = False) -> None:
-        import importlib
 
         from mcap.writer import CompressionType, Writer
         from mcap_ros2._dynamic import serialize_dynamic
@@ -162,12 +169,10 @@ class McapRecorder:
         self._description = description.parse_urdf(description.urdf_text())
         self._transforms = description
         names = topic_names or [t.name for t in topics.CONTRACT]
-        self._classes = {}
+        self._classes = {name: _message_class(name) for name in {*names, topics.CLOCK}}
         for name in names:
             topic = topics.BY_NAME[name]
-            pkg, msg = topic.msg_type.split("/")
-            cls = getattr(importlib.import_module(f"{pkg}.msg"), msg)
-            self._classes[name] = cls
+            cls = self._classes[name]
             channel_id = self._channel(name, topic.msg_type, qos.for_topic(name))
             self.counts[name] = 0
             # Record with the topic's contract QoS so latched topics arrive too; sensor data is
@@ -175,7 +180,7 @@ class McapRecorder:
             node.create_subscription(cls, name, self._callback(name, channel_id),
                                      qos.for_topic(name), raw=True)
         if not wall_clock and topics.CLOCK not in names:
-            node.create_subscription(self._class(topics.CLOCK), topics.CLOCK,
+            node.create_subscription(self._classes[topics.CLOCK], topics.CLOCK,
                                      self._on_clock, qos.CLOCK, raw=True)
         # Derived channels: written by the recorder itself, encoded from their schema text.
         tf_text = message_definition(*TF_MESSAGE)
@@ -192,12 +197,6 @@ class McapRecorder:
         self._write(robot_description, encode_string({"data": description.urdf_text()}),
                     description.ROBOT_DESCRIPTION)
         self.counts[description.TF] = 0
-
-    def _class(self, name: str):
-        import importlib
-
-        pkg, msg = topics.BY_NAME[name].msg_type.split("/")
-        return getattr(importlib.import_module(f"{pkg}.msg"), msg)
 
     def _channel(self, topic: str, msg_type: str, profile, text: str | None = None) -> int:
         schema_id = self._writer.register_schema(
@@ -220,7 +219,7 @@ class McapRecorder:
         self.counts[name] = self.counts.get(name, 0) + 1
 
     def _on_clock(self, data: bytes) -> None:
-        clock = self._deserialize(data, self._class(topics.CLOCK)).clock
+        clock = self._deserialize(data, self._classes[topics.CLOCK]).clock
         self._now_ns = max(self._now_ns, clock.sec * 1_000_000_000 + clock.nanosec)
 
     def _tf_edges(self, name: str, msg) -> list:
