@@ -107,6 +107,15 @@ def _check_bounds(
 JOINT_TARGET_TOLERANCE = 0.1
 
 
+#: What MotorCommand.validated accepts, as rows in MotorCommand.FIELDS order.
+_COMMAND_LOWER = np.stack([robot.JOINT_LOWER - JOINT_TARGET_TOLERANCE, -robot.VELOCITY_LIMIT,
+                           np.zeros(robot.NUM_JOINTS), np.zeros(robot.NUM_JOINTS),
+                           -robot.EFFORT_LIMIT])
+_COMMAND_UPPER = np.stack([robot.JOINT_UPPER + JOINT_TARGET_TOLERANCE, robot.VELOCITY_LIMIT,
+                           np.full(robot.NUM_JOINTS, robot.KP_MAX),
+                           np.full(robot.NUM_JOINTS, robot.KD_MAX), robot.EFFORT_LIMIT])
+
+
 @dataclass(frozen=True)
 class MotorCommand:
     """One low-level command per motor: tau = kp (q - q_m) + kd (dq - dq_m) + tau_ff.
@@ -132,6 +141,20 @@ class MotorCommand:
         tau: object = 0.0,
     ) -> MotorCommand:
         """Build and validate a command; scalars broadcast to all 12 joints."""
+        # Fast path (every skill builds one or more per 20 ms tick): one 5 x 12 matrix, one
+        # finiteness and one range check; anything it does not pass takes the per-field
+        # checks below, which name the field and joint at fault.
+        fields = np.empty((len(cls.FIELDS), robot.NUM_JOINTS))
+        try:
+            fields[0], fields[1], fields[2], fields[3], fields[4] = q, dq, kp, kd, tau
+        except (TypeError, ValueError):
+            pass
+        else:
+            if (np.isfinite(fields).all() and (fields >= _COMMAND_LOWER).all()
+                    and (fields <= _COMMAND_UPPER).all()):
+                fields.setflags(write=False)
+                return cls(q=fields[0], dq=fields[1], kp=fields[2], kd=fields[3],
+                           tau=fields[4])
         n = robot.NUM_JOINTS
         return cls.validated(
             q=np.broadcast_to(np.asarray(q, dtype=np.float64), (n,)).copy(),

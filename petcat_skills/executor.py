@@ -310,7 +310,9 @@ class SkillExecutorCore:
         return DAMPING if self.active is None or self._stale else self.active.name
 
     def _context(self, now: float) -> SkillContext:
+        # read (and so inferred) only for the skill that observes it
         velocity = (None if self.velocity_estimator is None
+                    or self.active is None or not self.active.estimated_velocity
                     else self.velocity_estimator.velocity)
         if self._wind_down_ticks is not None:  # walk winding down: stand still, no goal
             return SkillContext(now=now, cmd_vel=_STOP, cmd_vel_age=0.0, mode=self.mode,

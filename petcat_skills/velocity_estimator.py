@@ -132,7 +132,8 @@ class VelocityEstimator:
         self.source = source
         self._frames = np.zeros((HISTORY, FRAME_SIZE), dtype=np.float32)
         self._filled = 0
-        self.velocity = np.zeros(3)
+        self._velocity = np.zeros(3)
+        self._pending = False  # a frame arrived that no estimate has seen yet
         if module is not None:
             probe = self._infer(self._frames.reshape(-1))
             if probe.shape != (3,):
@@ -141,28 +142,41 @@ class VelocityEstimator:
 
     def reset(self) -> None:
         self._filled = 0
-        self.velocity = np.zeros(3)
+        self._velocity = np.zeros(3)
+        self._pending = False
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """The estimate for the newest frame (the last finite one if it is not finite).
+
+        Inferred when read, not on every update: the history must advance every control
+        period, but only walk reads the estimate, and one inference per tick was 14 % of
+        the brain env's time. The estimate is a function of the window alone, so reading
+        it late gives the same numbers."""
+        if self._pending and self.module is not None:
+            self._pending = False
+            estimate = self._infer(self._frames.reshape(-1))
+            if np.all(np.isfinite(estimate)):
+                self._velocity = estimate
+        return self._velocity
 
     @property
     def window(self) -> np.ndarray:
         """The flattened history, oldest frame first (what the network sees)."""
         return self._frames.reshape(-1).copy()
 
-    def update(self, state: RobotState) -> np.ndarray:
+    def update(self, state: RobotState) -> None:
+        """Add the control period's frame (``velocity`` then estimates from it)."""
         frame = frame_features(state)
         if not np.all(np.isfinite(frame)):
-            return self.velocity  # a non-finite sensor reading leaves the history as it was
+            return  # a non-finite sensor reading leaves the history as it was
         if self._filled == 0:
             self._frames[:] = frame  # a fresh start: as if it had stood like this for 0.2 s
         else:
             self._frames[:-1] = self._frames[1:]
             self._frames[-1] = frame
         self._filled = min(self._filled + 1, HISTORY)
-        if self.module is not None:
-            estimate = self._infer(self._frames.reshape(-1))
-            if np.all(np.isfinite(estimate)):
-                self.velocity = estimate
-        return self.velocity
+        self._pending = True
 
     def _infer(self, window: np.ndarray) -> np.ndarray:
         with torch.no_grad():

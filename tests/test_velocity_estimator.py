@@ -58,7 +58,8 @@ def test_history_starts_full_shifts_and_skips_non_finite_readings(state):
 
 def test_export_and_load_round_trip(tmp_path, state):
     est = ve.load_estimator_file(_exported(tmp_path))
-    v = est.update(state)
+    est.update(state)
+    v = est.velocity
     assert v.shape == (3,) and np.all(np.isfinite(v))
 
 

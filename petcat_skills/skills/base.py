@@ -42,6 +42,8 @@ class Skill(abc.ABC):
 
     #: the name published on /petcat/active_skill (one of types.ACTIVE_SKILLS)
     name: str = "skill"
+    #: whether the skill reads the velocity estimate (``SkillContext.imu_velocity``)
+    estimated_velocity: bool = False
 
     def __init__(self) -> None:
         self.ticks = 0

@@ -267,9 +267,9 @@ class WalkEnv(gym.Env):
         self.reported = reported
         estimate = None
         if self.velocity_estimator is not None:
-            estimate = self.velocity_estimator.update(reported)
-            if self.velocity_estimator.module is None:
-                estimate = None  # only collecting its history: observe the odometry
+            self.velocity_estimator.update(reported)
+            if self.velocity_estimator.module is not None:  # else only collecting its
+                estimate = self.velocity_estimator.velocity  # history: observe the odometry
         return build_observation(reported, self.last_action, self.command,
                                  imu_velocity=estimate)
 
