@@ -24,11 +24,10 @@ skills a brain was trained with).
 
 The ball (the play target) moves in two ways. The robot bumps it by contact physics when it
 walks or lies into it. And, so that play has something to do even while the cat sits still,
-someone rolls it now and then: roll events arrive as a Poisson process (mean every
-``ball_roll_interval_s`` = 15 s of sim time) while the ball is at rest; a roll gives it a
-speed U(0.4, 1.2) m/s, aimed at the robot (+-0.5 rad) half of the time and in a uniformly
-random direction otherwise. The ball is always seen (the sim publishes /petcat/play_target
-at 20 Hz), so the play-target features are never zero here.
+someone rolls it now and then (``petcat_sim.ball.BallRoller``, the same person the sim node
+has on the graph): a Poisson process, mean every 15 s of sim time, of rolls of the resting
+ball, half of them aimed at the robot. The ball is always seen (the sim publishes
+/petcat/play_target at 20 Hz), so the play-target features are never zero here.
 
 Reward per decision (``petcat_brain.rewards``): R = w_cur r_curiosity + w_com r_comfort +
 w_play r_play + r_hold with the mood's weights at the decision; comfort, play and hold are
@@ -64,6 +63,7 @@ from petcat_brain.runner import WAIT_GET_UP, BrainRunner
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
 from petcat_runtime import manifest
+from petcat_sim.ball import BallRoller, BallRolls
 from petcat_sim.env_render import RENDER_MODES, EnvRenderer
 from petcat_sim.physics import PhysicsCore
 from petcat_sim.scene import BALL_RADIUS
@@ -81,8 +81,6 @@ REWARD_SAMPLE_TICKS = 5
 GET_UP_TIMEOUT_S = 30.0
 #: Spawn the robot and the ball at least this far from walls and furniture, m.
 SPAWN_CLEARANCE = 0.5
-#: Ball at rest below this speed (m/s): only a resting ball is rolled.
-BALL_REST_SPEED = 0.05
 _TIME_EPS = 1e-9
 _log = logging.getLogger(__name__)
 
@@ -104,11 +102,8 @@ class BrainEnvConfig:
     scene: str = "living_room"
     random_start: bool = True
     """spawn at a random free spot and heading (else at the origin facing +x)"""
-    ball_roll_interval_s: float = 15.0
-    """mean time between roll events of a resting ball (Poisson); 0 disables rolls"""
-    ball_roll_speed: tuple[float, float] = (0.4, 1.2)
-    ball_roll_toward_robot: float = 0.5
-    """fraction of rolls aimed at the robot"""
+    ball_rolls: BallRolls = field(default_factory=BallRolls)
+    """how the person in the room rolls the ball (as on the graph)"""
     icm_learning: bool = True
     """train the ICM online (False: a frozen curiosity model, e.g. for rollouts)"""
     icm_batch: int = 64
@@ -226,6 +221,7 @@ class BrainEnv(gym.Env):
             self.np_random.integers(2**31 - 1))
         ep = self.episode_seed
         self._rng = np.random.default_rng([ep, 1])  # spawn + ball rolls
+        self._roller = BallRoller(cfg.ball_rolls, self._rng)
         self._icm_rng = np.random.default_rng([ep, 3])  # ICM minibatches
         self.core.config = replace(cfg.brain, seed=ep)
         self.core.reset(ep)
@@ -355,7 +351,8 @@ class BrainEnv(gym.Env):
             if self.config.record:
                 self.log.skill_switches.append((now, out.active_skill))
         self._ticks += 1
-        self._maybe_roll_ball()
+        if self._roller.tick(ph, self._robot_xy) and self.config.record:
+            self.log.ball_rolls.append(ph.time)
         if self._ticks % REWARD_SAMPLE_TICKS == 0:
             terms.add(*self._tick_terms(self.state))
         if self._ticks % MOOD_TIMER_TICKS == 0:
@@ -369,25 +366,8 @@ class BrainEnv(gym.Env):
         hold = rewards.r_hold(float(np.linalg.norm(state.base.linear_velocity)), ball_v)
         return comfort, play, hold
 
-    def _maybe_roll_ball(self) -> None:
-        cfg = self.config
-        if not self.physics.has_ball or cfg.ball_roll_interval_s <= 0:
-            return
-        if self._rng.random() >= robot.CONTROL_DT / cfg.ball_roll_interval_s:
-            return
-        ball, v = self.physics.ball_position(), self.physics.ball_velocity()
-        if np.hypot(v[0], v[1]) > BALL_REST_SPEED:
-            return
-        if self._rng.random() < cfg.ball_roll_toward_robot:
-            d = self.state.base.position[:2] - ball[:2]
-            heading = np.arctan2(d[1], d[0]) + self._rng.uniform(-0.5, 0.5)
-        else:
-            heading = self._rng.uniform(-np.pi, np.pi)
-        speed = self._rng.uniform(*cfg.ball_roll_speed)
-        velocity = np.array([np.cos(heading), np.sin(heading), 0.0]) * speed
-        self.physics.place_ball(np.array([ball[0], ball[1], BALL_RADIUS]), velocity)
-        if cfg.record:
-            self.log.ball_rolls.append(self.physics.time)
+    def _robot_xy(self) -> np.ndarray:
+        return self.state.base.position[:2]
 
     def _report_state(self, now: float) -> None:
         """What the node hears on /odom, /imu/data and /petcat/play_target (the sim

@@ -41,6 +41,7 @@ from petcat_msgs_py.errors import ContractError
 from petcat_msgs_py.types import MotorCommand, RobotState
 from petcat_runtime.params import ParameterTable, param
 from petcat_runtime.realtime import realtime_priority_param
+from petcat_sim.ball import ROLL_INTERVAL_S, BallRoller, BallRolls
 from petcat_sim.physics import PhysicsCore
 
 CLOCK_MODES = ("realtime", "lockstep")
@@ -83,6 +84,11 @@ class SimConfig(ParameterTable):
     seed: int = param(0, "random seed (fallen initial pose)", low=0, high=2**31 - 1)
     scene: str = param("living_room", "living_room (tagged entities + ball) or flat (floor)",
                        choices=SCENES)
+    ball_roll_interval_s: float = param(
+        ROLL_INTERVAL_S, "living_room: someone rolls the resting ball about this often "
+        "(mean sim seconds of a Poisson process; half the rolls aimed at the robot), as in "
+        "the brain's training; 0: the ball only moves when the robot bumps it",
+        low=0.0, high=3600.0)
     initial_pose: str = param("home", "home (standing), belly (lying) or fallen (random, "
                               "seeded)", choices=INITIAL_POSES)
     duration: float = param(0.0, "stop after this many seconds of sim time (lockstep: also "
@@ -153,6 +159,9 @@ class SimRunner:
         self.lock = threading.Lock()
         self.core = PhysicsCore(scene=config.scene, seed=config.seed)
         self.rng = np.random.default_rng(config.seed)
+        self.ball_roller = BallRoller(BallRolls(interval_s=config.ball_roll_interval_s),
+                                      np.random.default_rng([config.seed, 7]))
+        self._roll_schedule = _Schedule(robot.CONTROL_DT)
         self.rejections = RejectionCounter()
         self.commands_accepted = 0
         self.last_command_at: float | None = None  # sim time of the last valid command
@@ -204,6 +213,7 @@ class SimRunner:
             self._sim_start = t
             self._state_schedule.restart(t)
             self._play_schedule.restart(t)
+            self._roll_schedule.restart(t)
             self._window = _RateWindow(self._clock(), t)
             state, ball = self._due_outputs()  # both schedules fire at a restart
         self.sink.publish_entities(t)
@@ -240,6 +250,10 @@ class SimRunner:
             self.sink.publish_play_target(ball, self.core.time if state is None
                                           else state.stamp)
 
+    def _roll_ball(self) -> None:
+        """Under the lock, once per control period: the person may roll the ball."""
+        self.ball_roller.tick(self.core, lambda: self.core.state().base.position[:2])
+
     def _sync_viewer(self) -> None:
         """Under the lock: copy the physics into the viewer at most every VIEWER_PERIOD."""
         now = self._clock()
@@ -255,6 +269,8 @@ class SimRunner:
             was_damping = self.core.damping_engaged
             self.core.step(1)
             tripped = self.core.damping_engaged and not was_damping
+            if self._roll_schedule.due(self.core.time):
+                self._roll_ball()
             state, ball = self._due_outputs()
             self._sync_viewer()
         self._publish(state, ball)
@@ -293,6 +309,7 @@ class SimRunner:
             if not self.lockstep:
                 return None
             self.core.step(robot.SUBSTEPS)
+            self._roll_ball()
             state, ball = self._due_outputs(force_state=True)
             self._sync_viewer()
         self._publish(state, ball)
@@ -342,6 +359,7 @@ class SimRunner:
                 "states_published": self.states_published,
                 "overruns": self.overruns,
                 "resets": self.resets,
+                "ball_rolls": self.ball_roller.count,
                 "scene": self.config.scene,
             }
             rejections = self.rejections.snapshot()

@@ -24,6 +24,7 @@ from petcat_brain.rewards import HOLD_BONUS
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, SkillId
 from petcat_runtime import manifest
+from petcat_sim.ball import BallRolls
 
 torch.set_num_threads(1)
 TICK = robot.CONTROL_DT
@@ -202,7 +203,7 @@ def test_modes_reach_the_executor(tmp_path):
 
 
 def test_reward_is_the_mood_weighted_composite_and_hold_pays_for_stillness(tmp_path):
-    env = short_env(tmp_path, ball_roll_interval_s=0.0)
+    env = short_env(tmp_path, ball_rolls=BallRolls(interval_s=0.0))
     env.reset(seed=7)
     env.step(int(SkillId.STAY))  # settle
     mood_at_decision = env.core.mood.values.copy()
@@ -216,8 +217,8 @@ def test_reward_is_the_mood_weighted_composite_and_hold_pays_for_stillness(tmp_p
 
 
 def test_the_ball_gets_rolled_and_play_can_pay(tmp_path):
-    env = short_env(tmp_path, max_decisions=None, record=True, ball_roll_interval_s=1.0,
-                    ball_roll_toward_robot=1.0)
+    env = short_env(tmp_path, max_decisions=None, record=True,
+                    ball_rolls=BallRolls(interval_s=1.0, toward_robot=1.0))
     env.reset(seed=3)
     start = env.physics.ball_position().copy()
     plays = [env.step(0)[4]["terms"]["play"] for _ in range(12)]

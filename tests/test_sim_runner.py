@@ -221,3 +221,27 @@ def test_reused_state_messages_match_the_codec():
             for name, value in vars(getattr(want, part)).items():
                 np.testing.assert_array_equal(getattr(getattr(got, part), name), value)
         assert messages.clock.clock == messages.joint.header.stamp
+
+
+@pytest.mark.parametrize("clock_mode", ["lockstep", "realtime"])
+def test_someone_rolls_the_ball_as_in_training(clock_mode):
+    """A roll every ~0.5 s of sim time (the default is 15 s): over 10 s the ball moves,
+    and every roll is counted on /diagnostics; with the interval at 0 it never moves."""
+    runner, sink, _ = make(clock_mode=clock_mode, ball_roll_interval_s=0.5)
+    start = runner.core.ball_position()
+    for _ in range(500):  # 10 s
+        if clock_mode == "lockstep":
+            runner.on_command(HOLD)
+        else:
+            for _ in range(robot.SUBSTEPS):
+                runner.step_realtime()
+    assert runner.ball_roller.count >= 2  # a rolled ball takes seconds to come to rest
+    assert np.linalg.norm(runner.core.ball_position()[:2] - start[:2]) > 0.2
+    assert runner.status()[2]["ball_rolls"] == runner.ball_roller.count
+
+    still, _, _ = make(clock_mode="lockstep", ball_roll_interval_s=0.0)
+    start = still.core.ball_position()
+    for _ in range(500):
+        still.on_command(HOLD)
+    assert still.ball_roller.count == 0
+    np.testing.assert_allclose(still.core.ball_position(), start, atol=1e-6)

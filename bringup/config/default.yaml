@@ -48,6 +48,12 @@ petcat_sim:
     # one of: living_room, flat
     scene: living_room
 
+    # living_room: someone rolls the resting ball about this often (mean sim seconds of a
+    # Poisson process; half the rolls aimed at the robot), as in the brain's training; 0: the
+    # ball only moves when the robot bumps it
+    # range [0, 3600]
+    ball_roll_interval_s: 15.0
+
     # home (standing), belly (lying) or fallen (random, seeded)
     # one of: home, belly, fallen
     initial_pose: home
