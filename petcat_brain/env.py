@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 from petcat_brain import rewards
+from petcat_brain.behaviour import BehaviourTracker
 from petcat_brain.brain_core import BrainConfig, BrainCore, Decision
 from petcat_brain.decision import (
     default_entities,
@@ -59,6 +60,7 @@ from petcat_brain.geometry import distance_to_footprint
 from petcat_brain.installed import installed_skills
 from petcat_brain.mood import RewardWeights
 from petcat_brain.observation import OBS_DIM
+from petcat_brain.personality import Personality, load_personality
 from petcat_brain.runner import WAIT_GET_UP, BrainRunner
 from petcat_msgs_py import robot
 from petcat_msgs_py.types import Mode, RobotState, SkillId
@@ -99,6 +101,9 @@ class BrainEnvConfig:
     max_sim_time: float | None = None
     """end the episode when this much sim time has passed (rollouts; the last step is cut
     short there), seconds"""
+    personalities: tuple[str, ...] = ()
+    """draw each episode's personality from these (bundled names or YAML paths), uniformly
+    from the episode seed; empty: ``brain.personality`` throughout"""
     scene: str = "living_room"
     random_start: bool = True
     """spawn at a random free spot and heading (else at the origin facing +x)"""
@@ -113,6 +118,9 @@ class BrainEnvConfig:
     """skills a decision may use; None: ``installed_skills(models_dir)``"""
     record: bool = False
     """keep a log of decisions, skill switches and mode changes (rollouts)"""
+    record_behaviour: bool = False
+    """track what the robot does (posture, comfort spots, ball, goals: ``behaviour``) and
+    put its summary into the last step's info as ``behaviour``"""
 
 
 @dataclass
@@ -199,6 +207,9 @@ class BrainEnv(gym.Env):
         m = self.physics.model
         self._paw_sites = np.array([m.site(leg).id for leg in robot.LEG_NAMES])
         self._policy_cache: dict[str, LoadedPolicy] = {}
+        self._personalities: dict[str, Personality] = {}
+        for name in cfg.personalities:  # a bad name fails here, not episodes later
+            self._personalities[name] = load_personality(name)
         self.core = BrainCore(cfg.brain, entities=self._entities, installed=self.skills)
         self.icm = rewards.ICM(seed=cfg.icm_seed)
         self._icm_buffer: deque[tuple[np.ndarray, int, np.ndarray]] = deque(maxlen=4096)
@@ -223,7 +234,7 @@ class BrainEnv(gym.Env):
         self._rng = np.random.default_rng([ep, 1])  # spawn + ball rolls
         self._roller = BallRoller(cfg.ball_rolls, self._rng)
         self._icm_rng = np.random.default_rng([ep, 3])  # ICM minibatches
-        self.core.config = replace(cfg.brain, seed=ep)
+        self.core.config = replace(cfg.brain, seed=ep, personality=self._episode_personality(ep))
         self.core.reset(ep)
         self.physics.rng = np.random.default_rng([ep, 2])
 
@@ -237,6 +248,7 @@ class BrainEnv(gym.Env):
         self._reset_done = True
         self.runner = BrainRunner(self.core, _ExecutorSink(self), _log)
         self.log = RolloutLog()
+        self.behaviour = BehaviourTracker(soft=self._soft) if cfg.record_behaviour else None
         self._ticks = 0
         self._decisions = 0
         self._start_time = self.physics.time
@@ -249,6 +261,7 @@ class BrainEnv(gym.Env):
         self._run_periods(StepTerms())  # the node's first decision comes one period in
         obs = self._observe()
         return obs, {"mode": self._mode_name(), "episode_seed": ep,
+                     "personality": self.personality.name,
                      "skills_installed": sorted(s.skill_name for s in self.skills)}
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -271,6 +284,10 @@ class BrainEnv(gym.Env):
 
         terms = StepTerms()
         self._run_periods(terms)
+        if self.behaviour is not None:
+            self.behaviour.decision(
+                self._mode_name(), decision.goal if decision.skill == SkillId.WALK else None,
+                self.state.base.position)
         obs = self._observe()
         comfort, play, hold = terms.means()
         curiosity = self._curiosity(obs_before, int(decision.skill), obs)
@@ -295,6 +312,8 @@ class BrainEnv(gym.Env):
             info["episode_terms"] = {k: v / n for k, v in self._episode_sums.items()
                                      if k != "steps"}
             info["episode_terms"]["sim_time"] = self.physics.time - self._start_time
+            if self.behaviour is not None:
+                info["behaviour"] = self.behaviour.summary()
         return obs, float(reward), False, bool(truncated), info
 
     def render(self) -> np.ndarray | None:
@@ -348,6 +367,8 @@ class BrainEnv(gym.Env):
             self.warnings.extend(out.warnings)
         if out.active_skill != self.runner.active_skill:
             self.runner.on_active_skill(out.active_skill, now)
+            if self.behaviour is not None:
+                self.behaviour.skill_switches += 1
             if self.config.record:
                 self.log.skill_switches.append((now, out.active_skill))
         self._ticks += 1
@@ -364,6 +385,10 @@ class BrainEnv(gym.Env):
         comfort = rewards.r_comfort(state.base.position[:2], self._soft)
         play = rewards.r_play(ball, ball_v, paws)
         hold = rewards.r_hold(float(np.linalg.norm(state.base.linear_velocity)), ball_v)
+        if self.behaviour is not None:
+            v = state.base.linear_velocity
+            self.behaviour.sample(self.physics.time, state.base.position, float(np.hypot(
+                v[0], v[1])), float(state.projected_gravity[2]), ball, paws)
         return comfort, play, hold
 
     def _robot_xy(self) -> np.ndarray:
@@ -413,6 +438,20 @@ class BrainEnv(gym.Env):
                 continue
             return xy
         return xy
+
+    def _episode_personality(self, seed: int) -> Personality:
+        names = self.config.personalities
+        if not names:
+            return self.config.brain.personality
+        name = names[int(np.random.default_rng([seed, 4]).integers(len(names)))]
+        if name not in self._personalities:
+            self._personalities[name] = load_personality(name)
+        return self._personalities[name]
+
+    @property
+    def personality(self) -> Personality:
+        """This episode's personality."""
+        return self.core.config.personality
 
     def _load_policy(self, name: str) -> LoadedPolicy:
         """Policies are verified and loaded once per env, not once per episode."""

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import io
 import pathlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
 
+from petcat_brain.behaviour import METRICS
 from petcat_brain.brain_core import BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_msgs_py.types import SkillId
@@ -35,6 +36,8 @@ class EpisodeResult:
     terms: dict[str, float]
     """per-step means of the reward streams"""
     outcomes: dict[str, int]
+    behaviour: dict[str, float] = field(default_factory=dict)
+    """what the robot did (``petcat_brain.behaviour.METRICS``)"""
 
 
 def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int,
@@ -53,7 +56,7 @@ def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int,
         done = terminated or truncated
     terms = dict(info.get("episode_terms", {}))
     return EpisodeResult(seed=seed, reward=total, steps=steps, terms=terms,
-                         outcomes=dict(env.outcomes))
+                         outcomes=dict(env.outcomes), behaviour=info.get("behaviour", {}))
 
 
 def evaluate(policies: dict[str, BrainPolicy], seeds: list[int], config: BrainEnvConfig,
@@ -63,7 +66,7 @@ def evaluate(policies: dict[str, BrainPolicy], seeds: list[int], config: BrainEn
     as in training, else it stays frozen."""
     results: dict[str, list[EpisodeResult]] = {}
     for name, policy in policies.items():
-        env = BrainEnv(replace(config, icm_learning=icm_learning))
+        env = BrainEnv(replace(config, icm_learning=icm_learning, record_behaviour=True))
         results[name] = [run_episode(env, policy, s, icm_state) for s in seeds]
     return results
 
@@ -85,6 +88,8 @@ def summarize(results: dict[str, list[EpisodeResult]]) -> dict[str, dict]:
             if len(rs) > 1 else 0.0,
             "per_step_means": {t: float(np.mean([r.terms.get(t, np.nan) for r in rs]))
                                for t in TERMS},
+            "behaviour": {m: _mean_sem([r.behaviour.get(m, np.nan) for r in rs])
+                          for m in METRICS},
         }
         if name != names[0]:
             diff = rewards - base
@@ -93,8 +98,41 @@ def summarize(results: dict[str, list[EpisodeResult]]) -> dict[str, dict]:
                 "sem": float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0,
                 "episodes_better": int(np.sum(diff > 0)),
             }
+            entry[f"behaviour_diff_vs_{names[0]}"] = {
+                m: _mean_sem([a.behaviour.get(m, np.nan) - b.behaviour.get(m, np.nan)
+                              for a, b in zip(rs, results[names[0]], strict=True)])
+                for m in METRICS}
         out[name] = entry
     return out
+
+
+def _mean_sem(values: list[float]) -> dict[str, float]:
+    """Mean and standard error over the episodes where the metric exists (NaN: none)."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return {"mean": float("nan"), "sem": float("nan"), "n": 0}
+    sem = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else 0.0
+    return {"mean": float(v.mean()), "sem": sem, "n": int(len(v))}
+
+
+def format_behaviour_table(summary: dict[str, dict]) -> str:
+    """Behaviour metrics per policy (mean +- sem over episodes) and the paired difference."""
+    names = list(summary)
+    diff_key = f"behaviour_diff_vs_{names[0]}"
+    head = f"{'behaviour (per episode)':<26}" + "".join(f"{n:>20}" for n in names) + \
+        f"{'paired diff':>22}"
+    lines = [head, "-" * len(head)]
+    for m in METRICS:
+        row = f"{m:<26}"
+        for n in names:
+            b = summary[n]["behaviour"][m]
+            row += f"{b['mean']:>12.2f} +- {b['sem']:<5.2f}"
+        d = summary[names[-1]].get(diff_key, {}).get(m)
+        if d is not None:
+            row += f"{d['mean']:>+13.2f} +- {d['sem']:<5.2f}"
+        lines.append(row)
+    return "\n".join(lines)
 
 
 def format_table(summary: dict[str, dict]) -> str:
@@ -132,3 +170,9 @@ def trained_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozenset[
     if names is None:
         return None
     return frozenset(SkillId[n.upper()] for n in names)
+
+
+def trained_personalities(models_dir: pathlib.Path = manifest.MODELS_DIR) -> str:
+    """The personalities the committed brain was trained with ("" = paper only)."""
+    entry = manifest.read_manifest(models_dir)["models"].get("brain.zip", {})
+    return str(entry.get("hyperparameters", {}).get("personalities", ""))

@@ -4,7 +4,12 @@
 Both play the same seeded episodes of the training env (same spawn, ball rolls, mood and
 mode streams); every episode starts the curiosity model from models/brain_icm.pt (the state
 training ended in) and lets it learn online as in training (``--frozen-icm``: keep it fixed).
-Prints a table and writes JSON.
+Prints two tables and writes JSON: reward by term, and behaviour read from the robot's
+state (posture budget, time in comfort spots, at and touching the ball, how far the ball
+moved, walk goals reached, mode and skill switches per minute), each with the paired
+difference trained - random and its standard error. Episodes draw their personality as the
+brain's training did (``--personalities``; default: what the manifest says it was trained
+with).
 
     python scripts/eval_brain.py                       # 16 episodes, seeds 100000..100015
     python scripts/eval_brain.py --episodes 16 --seed 200000
@@ -23,8 +28,17 @@ import torch
 
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnvConfig
-from petcat_brain.evaluate import evaluate, format_table, load_icm, summarize, trained_skills
+from petcat_brain.evaluate import (
+    evaluate,
+    format_behaviour_table,
+    format_table,
+    load_icm,
+    summarize,
+    trained_personalities,
+    trained_skills,
+)
 from petcat_brain.installed import installed_skills
+from petcat_brain.personality import personality_names
 from petcat_runtime import manifest
 
 
@@ -36,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episode-decisions", type=int, default=128)
     p.add_argument("--models-dir", default=str(manifest.MODELS_DIR))
     p.add_argument("--frozen-icm", action="store_true", help="do not let the ICM learn")
+    p.add_argument("--personalities", default=None,
+                   help="comma-separated personalities drawn per episode (default: those "
+                        "the brain was trained with, from the manifest; else paper)")
     p.add_argument("--write-manifest", action="store_true",
                    help="write this evaluation into the models/brain.zip manifest entry")
     p.add_argument("--out", default="runs/brain_eval.json")
@@ -55,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"WARNING: {BRAIN_MODEL} was trained with {sorted(s.skill_name for s in skills)}, "
               f"installed now: {sorted(s.skill_name for s in installed)}; evaluating with the "
               "training skills. Retrain with `python scripts/train_brain.py`.", flush=True)
+    personalities = personality_names(args.personalities if args.personalities is not None
+                                      else trained_personalities(models_dir))
     config = BrainEnvConfig(max_decisions=args.episode_decisions, models_dir=models_dir,
-                            skills=skills)
+                            skills=skills, personalities=personalities)
     t0 = time.perf_counter()
     results = evaluate({"uniform-random": RandomPolicy(args.seed),
                         "trained": SB3Policy(models_dir / BRAIN_MODEL, seed=args.seed,
@@ -64,11 +83,15 @@ def main(argv: list[str] | None = None) -> int:
                        icm_learning=not args.frozen_icm)
     summary = summarize(results)
     print(format_table(summary))
-    print(f"({len(seeds)} episodes x {args.episode_decisions} decisions per policy, "
+    print()
+    print(format_behaviour_table(summary))
+    print(f"(personalities drawn per episode from: {', '.join(personalities) or 'paper'}; "
+          f"{len(seeds)} episodes x {args.episode_decisions} decisions per policy, "
           f"{time.perf_counter() - t0:.0f} s wall)")
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"seeds": seeds, "summary": summary, "episodes": {
+    out.write_text(json.dumps({"seeds": seeds, "personalities": list(personalities),
+                               "summary": summary, "episodes": {
         k: [asdict(r) for r in v] for k, v in results.items()}}, indent=2))
     print(f"wrote {out}")
     if args.write_manifest:
@@ -77,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         entry["eval"] = {"seeds": [seeds[0], seeds[-1]],
                          "episode_decisions": args.episode_decisions,
                          "icm": "frozen" if args.frozen_icm else "online from brain_icm.pt",
+                         "personalities": list(personalities),
                          **summary}
         entry["eval_command"] = "python scripts/eval_brain.py " + " ".join(
             a for a in (argv if argv is not None else sys.argv[1:]) if a != "--write-manifest")

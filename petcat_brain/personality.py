@@ -147,3 +147,9 @@ def load_personality(name_or_path: str = DEFAULT) -> Personality:
     except (OSError, yaml.YAMLError) as exc:
         raise PersonalityError(f"{path}: not readable YAML ({exc})") from None
     return parse_personality(raw, str(path))
+
+
+def personality_names(text: str) -> tuple[str, ...]:
+    """``"paper, house_cat"`` -> ("paper", "house_cat") (a command line's list; each name is
+    checked when it is loaded)."""
+    return tuple(name.strip() for name in text.split(",") if name.strip())

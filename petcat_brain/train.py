@@ -34,6 +34,7 @@ import torch
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
+from petcat_brain.personality import personality_names
 from petcat_runtime import manifest
 from petcat_skills.cli import given_flags
 from petcat_skills.sb3_training import (
@@ -50,8 +51,12 @@ from petcat_skills.sb3_training import (
 class Args:
     """Command line of train_brain.py (every field is a --flag)."""
 
-    total_timesteps: int = 20_480  # env steps (= brain decisions) in all; see the manifest
-    n_envs: int = 1  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each)
+    total_timesteps: int = 150_000  # env steps (= brain decisions) in all: the paper's scale
+    n_envs: int = 4  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each);
+    # 4 on 2 cores: decisions last 1-8 s, so with one env per core a core idles while the
+    # other finishes a long one (scripts/bench_brain_env.py measures it)
+    personalities: str = "paper,house_cat,kitten"  # each episode's personality is drawn
+    # from these (comma-separated bundled names or YAML paths): one brain for all of them
     seed: int = 0  # seed of PPO, the envs (env i: seed + i) and the ICMs
     learning_rate: float = 3e-4  # paper appendix B
     ent_coef: float = 0.05  # paper: keeps the brain from collapsing onto one skill
@@ -66,6 +71,8 @@ class Args:
     # raw 15-dim observation); without it the value net never fits returns of 50-100
     episode_decisions: int = 128  # decisions per episode (about 350 s of sim time)
     checkpoint_every: int = 2048  # env steps between resumable checkpoints
+    keep_checkpoint_every: int = 15_000  # besides the newest 3, keep the first checkpoint
+    # after every multiple of this (the learning curve evaluates them); 0 = newest 3 only
     run_dir: str = "runs/brain"  # logs, checkpoints, curve, eval
     resume: bool = False  # continue from the newest checkpoint in run_dir
     tensorboard_dir: str = ""  # SB3's TensorBoard logs; "" = run_dir/tensorboard, "off" = none
@@ -74,11 +81,12 @@ class Args:
     install: bool = True  # copy the model to models_dir and record it in the manifest
     models_dir: str = str(manifest.MODELS_DIR)
     torch_threads: int = 1  # the machine is shared; PPO on a 64x64 MLP needs no more
-    max_train_minutes: float = 28.0  # >0: stop at the first step after this much wall time
+    max_train_minutes: float = 90.0  # >0: stop at the first step after this much wall time
     smoke: bool = False  # tiny run of the whole pipeline (CI); never installs into models/
 
 
-SMOKE = {"total_timesteps": 128, "episode_decisions": 24, "checkpoint_every": 64,
+SMOKE = {"total_timesteps": 128, "n_envs": 2, "n_steps": 32, "episode_decisions": 24,
+         "checkpoint_every": 64,
          "eval_episodes": 2, "install": False, "max_train_minutes": 0.0}
 
 
@@ -94,7 +102,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 def env_config(args: Args) -> BrainEnvConfig:
     return BrainEnvConfig(max_decisions=args.episode_decisions,
-                          models_dir=pathlib.Path(args.models_dir))
+                          models_dir=pathlib.Path(args.models_dir),
+                          personalities=personality_names(args.personalities))
 
 
 def make_vec_env(args: Args):
@@ -169,13 +178,31 @@ class Progress(TrainingProgress):
         torch.save(icm_states(model.get_env()), self.ckpt_dir / f"icm_{step:08d}.pt")
         self.write_progress(step, f"step_{step:08d}.zip",
                             reward_scale=reward_scale_state(model.get_env()))
-        for old in sorted(self.ckpt_dir.glob("step_*.zip"))[:-3]:
+        for old in prunable(sorted(self.ckpt_dir.glob("step_*.zip")),
+                            self.args.keep_checkpoint_every):
             old.unlink()
             (self.ckpt_dir / old.name.replace("step_", "icm_").replace(".zip", ".pt")
              ).unlink(missing_ok=True)
 
 
-def plot_learning_curve(run_dir: pathlib.Path, random_reward: float | None) -> pathlib.Path:
+def checkpoint_step(path: pathlib.Path) -> int:
+    """step_00012345.zip -> 12345."""
+    return int(path.stem.split("_")[1])
+
+
+def prunable(checkpoints: list[pathlib.Path], keep_every: int) -> list[pathlib.Path]:
+    """Checkpoints (sorted by step) that may go: all but the newest three and, when
+    ``keep_every`` > 0, the first one at or after each multiple of it (the learning-curve
+    evaluation, ``python -m petcat_brain.learning_curve``, replays those)."""
+    milestones: dict[int, pathlib.Path] = {}
+    for path in checkpoints:
+        if keep_every > 0:
+            milestones.setdefault(checkpoint_step(path) // keep_every, path)
+    keep = set(checkpoints[-3:]) | set(milestones.values())
+    return [p for p in checkpoints if p not in keep]
+
+
+def plot_learning_curve(run_dir: pathlib.Path) -> pathlib.Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,10 +217,9 @@ def plot_learning_curve(run_dir: pathlib.Path, random_reward: float | None) -> p
         k = min(10, len(reward))
         smooth = np.convolve(reward, np.ones(k) / k, mode="valid")
         ax.plot(steps[k - 1:], smooth, "-", lw=2, label=f"mean of {k}")
-    if random_reward is not None:
-        ax.axhline(random_reward, color="k", ls="--", label="uniform-random (eval)")
     ax.set_ylabel("episode reward")
-    ax.set_title("brain PPO: episode reward (one step = one decision)")
+    ax.set_title("brain PPO training episodes (each env's ICM learning from scratch; "
+                 "trained vs random: python -m petcat_brain.learning_curve)", fontsize=9)
     ax.legend()
     for term in ("curiosity", "comfort", "play", "hold"):
         vals = np.array([float(r[term]) if r[term] else np.nan for r in rows])
@@ -266,7 +292,7 @@ def train(args: Args) -> dict:
     (run_dir / "eval.json").write_text(json.dumps(
         {"seeds": seeds, "summary": summary,
          "episodes": {k: [asdict(r) for r in v] for k, v in results.items()}}, indent=2))
-    curve = plot_learning_curve(run_dir, summary["uniform-random"]["mean_episode_reward"])
+    curve = plot_learning_curve(run_dir)
     print(format_table(summary), flush=True)
 
     report = {
@@ -296,7 +322,7 @@ def install(args: Args, run_dir: pathlib.Path, report: dict) -> None:
     hyper = {k: getattr(args, k) for k in ("learning_rate", "ent_coef", "clip_range", "gamma",
                                            "gae_lambda", "n_steps", "batch_size", "n_epochs",
                                            "n_envs", "seed", "episode_decisions",
-                                           "normalize_reward")}
+                                           "normalize_reward", "personalities")}
     common = {"command": command.strip(), "trained_with_skills": report["skills_installed"],
               "machine": f"{platform.machine()} {platform.processor() or ''}".strip()}
     manifest.record(BRAIN_MODEL, {
@@ -329,12 +355,12 @@ def budget_note(steps_per_s: float, env_steps: int, stopped: bool, skills: list[
     paper_hours = 150_000 / max(steps_per_s, 1e-9) / 3600.0
     missing = [s for s in ("walk", "crouch") if s not in skills]
     return (
-        "One env step = one decision = 1.5-4 s (mean 2.75 s) of physics: about 140 control "
-        "ticks of the skill executor + 5 mj_steps each, all in Python on one core. This run "
-        f"measured {steps_per_s:.1f} env steps/s (PPO updates and the online ICM included) on "
-        f"a 2-core machine shared with other jobs, so the paper's ~150k steps would take "
-        f"{paper_hours:.1f} h. The brain is trained on physics only (no kinematic stage) for "
-        f"{env_steps} steps, which fit the 30-min budget"
+        "One env step = one decision = 1-8 s of physics (the episode's personality sets the "
+        "decision period; mean about 3.4 s over paper, house_cat and kitten): about 170 "
+        "control ticks of the skill executor + 5 mj_steps each, in Python, n_envs processes "
+        f"on the 2 cores. This run measured {steps_per_s:.1f} env steps/s (PPO updates and "
+        f"the online ICM included), so the paper's ~150k steps take {paper_hours:.1f} h. The "
+        f"brain is trained on physics only (no kinematic stage) for {env_steps} steps"
         + (" (stopped by the wall-clock limit)" if stopped else "")
         + f". Skills usable in training: {', '.join(skills)}"
         + (f" ({' and '.join(missing)} not installed, masked to HOLD: retrain when "

@@ -7,6 +7,7 @@ them to and from the standard ROS messages of docs/contract.md.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -240,10 +241,15 @@ class RobotState:
     imu: ImuSample
     base: BaseSample
 
-    @property
+    @functools.cached_property
     def projected_gravity(self) -> np.ndarray:
-        """Unit gravity direction in imu_link: (0, 0, -1) when level, z > -0.5 when fallen."""
-        return projected_gravity(self.imu.orientation)
+        """Unit gravity direction in imu_link: (0, 0, -1) when level, z > -0.5 when fallen.
+
+        Computed once per state (fall checks, the estimator and the policies all read it
+        every tick) and read-only, as the state's other arrays are meant to be."""
+        gravity = projected_gravity(self.imu.orientation)
+        gravity.setflags(write=False)
+        return gravity
 
 
 def quat_to_matrix(quat_wxyz: np.ndarray) -> np.ndarray:

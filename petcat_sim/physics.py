@@ -17,6 +17,7 @@ robot holds its initial pose until the first command arrives (the watchdog arms 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -286,11 +287,13 @@ class PhysicsCore:
 
     def state(self) -> RobotState:
         d = self.data
+        # math.sqrt of the dot product is what np.linalg.norm computes for a vector, minus
+        # its dispatch (two per state, every tick)
         quat = d.qpos[self._base_q + 3:self._base_q + 7].copy()
-        quat /= np.linalg.norm(quat)
+        quat /= math.sqrt(quat.dot(quat))
         rot = quat_to_matrix(quat)
         imu_quat = self._sensor("orientation")
-        imu_quat /= np.linalg.norm(imu_quat)
+        imu_quat /= math.sqrt(imu_quat.dot(imu_quat))
         return RobotState(
             stamp=self.time,
             joints=JointSample(

@@ -270,7 +270,7 @@ class SkillExecutorCore:
             ("imu orientation", state.imu.orientation),
             ("imu angular velocity", state.imu.angular_velocity),
         ):
-            if not np.all(np.isfinite(values)):
+            if not np.isfinite(values).all():
                 self.stats.rejected_states += 1
                 raise NonFiniteError(f"robot state {what} is not finite; state ignored")
         self.state = state
@@ -488,11 +488,11 @@ class SkillExecutorCore:
 
     def _inside_go1_range(self, cmd: MotorCommand) -> MotorCommand:
         """``cmd`` with its joint targets clipped to the range a real Go1 may be sent."""
-        q = np.clip(cmd.q, robot.ENFORCE_LOWER, robot.ENFORCE_UPPER)
+        q = np.minimum(np.maximum(cmd.q, robot.ENFORCE_LOWER), robot.ENFORCE_UPPER)
         # (the blender's gain-weighted mix can land 1e-16 past a limit: not worth a count)
         changed = robot.stiff_targets_outside_enforce_range(cmd.q, cmd.kp)
-        if not np.any(changed):
-            return cmd if np.array_equal(q, cmd.q) else cmd.with_q(q)
+        if not changed.any():
+            return cmd if (q == cmd.q).all() else cmd.with_q(q)
         self.stats.commands_clipped += 1
         for i in np.flatnonzero(changed):
             name = robot.JOINT_NAMES[i]

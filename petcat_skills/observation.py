@@ -28,7 +28,11 @@ PROPRIO_SIZE = sum(n for _, n in PROPRIO_LAYOUT)
 
 def imu_linear_velocity(state: RobotState) -> np.ndarray:
     """Body-frame velocity of the IMU point: v_base + omega x r_imu (imu_link = base axes)."""
-    return state.base.linear_velocity + np.cross(state.base.angular_velocity, robot.IMU_OFFSET)
+    w, r = state.base.angular_velocity, robot.IMU_OFFSET
+    # w x r written out: the products np.cross forms, at a tenth of its cost (every tick)
+    return state.base.linear_velocity + np.array([w[1] * r[2] - w[2] * r[1],
+                                                  w[2] * r[0] - w[0] * r[2],
+                                                  w[0] * r[1] - w[1] * r[0]])
 
 
 def build_observation(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import pathlib
 import shutil
 from dataclasses import replace
 
@@ -369,3 +370,37 @@ def test_evaluation_masks_are_the_training_skills(tmp_path):
     manifest.record("brain.zip", {"trained_with_skills": ["crouch", "hold", "lie_belly",
                                                           "stay"]}, models_dir=tmp_path)
     assert trained_skills(tmp_path) == SCRIPTED | {SkillId.CROUCH}
+
+
+def test_checkpoints_are_kept_for_the_learning_curve():
+    from petcat_brain.train import prunable
+
+    paths = [pathlib.Path(f"step_{s:08d}.zip") for s in range(2048, 40_000, 2304)]
+    gone = {p.name for p in prunable(paths, 15_000)}
+    kept = [p.name for p in paths if p.name not in gone]
+    # the first at or after 0, 15000 and 30000, and the newest three
+    assert kept == ["step_00002048.zip", "step_00015872.zip", "step_00032000.zip",
+                    "step_00034304.zip", "step_00036608.zip", "step_00038912.zip"]
+    assert [p.name for p in paths if p.name not in {q.name for q in prunable(paths, 0)}] \
+        == kept[-3:]
+
+
+@pytest.mark.parametrize(("skill", "posture"), [(SkillId.LIE_BELLY, "lying_pct"),
+                                                (SkillId.STAY, "standing_pct")])
+def test_behaviour_is_read_from_the_robot_state(tmp_path, skill, posture):
+    """A cat told to lie spends most of its episode lying by its trunk; one told to stay,
+    standing; every metric is reported at the episode's end."""
+    from petcat_brain.behaviour import METRICS
+
+    env = short_env(tmp_path, max_decisions=8, record_behaviour=True,
+                    brain=BrainConfig(forced_mode=Mode.RESTING))
+    env.reset(seed=4)
+    policy, info, done = Always(skill), {}, False
+    obs = None
+    while not done:
+        obs, _, _, done, info = env.step(policy.act(obs))
+    behaviour = info["behaviour"]
+    assert set(METRICS) <= set(behaviour)
+    assert behaviour[posture] > 50.0
+    assert behaviour["fallen_pct"] == 0.0
+    assert behaviour["mode_switches_per_min"] == 0.0  # the mode is forced
