@@ -82,29 +82,30 @@ class BehaviourTracker:
             self.walk_goals_reached += int(np.hypot(*(position[:2] - walked_to[:2]))
                                            < GOAL_REACHED)
 
-    def summary(self) -> dict[str, float]:
-        """The episode's metrics (METRICS), percentages of the sampled time."""
+    def summary(self) -> dict[str, float | None]:
+        """The episode's metrics (METRICS), percentages of the sampled time; None where
+        there is nothing to measure (no walk decision, no samples)."""
         t = np.asarray(self.times)
-        minutes = (t[-1] - t[0]) / 60.0 if len(t) > 1 else np.nan
-        out: dict[str, float] = {}
+        minutes = (t[-1] - t[0]) / 60.0 if len(t) > 1 else float("nan")
+        out: dict[str, float | None] = {}
         if len(t):
             cats = posture.classify(np.asarray(self.height), np.asarray(self.speed),
                                     np.asarray(self.gravity_z))
             for c in ("lying", "crouched", "standing", "active", "fallen"):
                 out[f"{c}_pct"] = 100.0 * float(np.mean(cats == c))
         else:
-            out.update({f"{c}_pct": np.nan for c in ("lying", "crouched", "standing",
+            out.update({f"{c}_pct": None for c in ("lying", "crouched", "standing",
                                                       "active", "fallen")})
 
         def pct(flags: list[bool]) -> float:
-            return 100.0 * float(np.mean(flags)) if flags else np.nan
+            return 100.0 * float(np.mean(flags)) if flags else None
 
         out["comfort_spot_pct"] = pct(self.in_comfort)
         out["near_ball_pct"] = pct(self.near_ball)
         out["ball_touch_pct"] = pct(self.touching)
         out["ball_moved_m"] = self.ball_path_m
         out["walk_goals_reached_pct"] = (100.0 * self.walk_goals_reached / self.walk_goals
-                                         if self.walk_goals else np.nan)
+                                         if self.walk_goals else None)  # (JSON: no NaN)
         out["mode_switches_per_min"] = self.mode_switches / minutes
         out["skill_switches_per_min"] = self.skill_switches / minutes
         return out

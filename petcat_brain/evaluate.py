@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import pathlib
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -59,15 +60,46 @@ def run_episode(env: BrainEnv, policy: BrainPolicy, seed: int,
                          outcomes=dict(env.outcomes), behaviour=info.get("behaviour", {}))
 
 
-def evaluate(policies: dict[str, BrainPolicy], seeds: list[int], config: BrainEnvConfig,
-             icm_state: dict | None, icm_learning: bool = True) -> dict[str, list[EpisodeResult]]:
-    """Every policy on every seed. Each episode starts its ICM from ``icm_state`` (the state
-    training ended in); with ``icm_learning`` it then learns from that episode's transitions
-    as in training, else it stays frozen."""
-    results: dict[str, list[EpisodeResult]] = {}
-    for name, policy in policies.items():
-        env = BrainEnv(replace(config, icm_learning=icm_learning, record_behaviour=True))
-        results[name] = [run_episode(env, policy, s, icm_state) for s in seeds]
+PolicyFactory = Callable[[int], BrainPolicy]
+"""A fresh policy for an episode, seeded with the episode's seed (picklable for workers)."""
+
+
+def _episode(task: tuple) -> EpisodeResult:
+    make_policy, seed, config, icm_state = task
+    env = BrainEnv(config)
+    try:
+        return run_episode(env, make_policy(seed), seed, icm_state)
+    finally:
+        env.close()
+
+
+def _worker_init() -> None:
+    torch.set_num_threads(1)
+
+
+def evaluate(policies: dict[str, PolicyFactory], seeds: list[int], config: BrainEnvConfig,
+             icm_state: dict | None, icm_learning: bool = True, workers: int = 1
+             ) -> dict[str, list[EpisodeResult]]:
+    """Every policy on every seed, each episode in a fresh env with a fresh policy seeded by
+    the episode's seed (so an episode's result depends on nothing else, and ``workers``
+    processes give the same numbers as one). Each episode starts its ICM from
+    ``icm_state`` (the state training ended in); with ``icm_learning`` it then learns from
+    that episode's transitions as in training, else it stays frozen."""
+    config = replace(config, icm_learning=icm_learning, record_behaviour=True)
+    tasks = [(name, (factory, s, config, icm_state))
+             for name, factory in policies.items() for s in seeds]
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("forkserver"),
+                                 initializer=_worker_init) as pool:
+            done = list(pool.map(_episode, [t for _, t in tasks]))
+    else:
+        done = [_episode(t) for _, t in tasks]
+    results: dict[str, list[EpisodeResult]] = {name: [] for name in policies}
+    for (name, _), result in zip(tasks, done, strict=True):
+        results[name].append(result)
     return results
 
 
@@ -88,7 +120,7 @@ def summarize(results: dict[str, list[EpisodeResult]]) -> dict[str, dict]:
             if len(rs) > 1 else 0.0,
             "per_step_means": {t: float(np.mean([r.terms.get(t, np.nan) for r in rs]))
                                for t in TERMS},
-            "behaviour": {m: _mean_sem([r.behaviour.get(m, np.nan) for r in rs])
+            "behaviour": {m: _mean_sem([r.behaviour.get(m) for r in rs])
                           for m in METRICS},
         }
         if name != names[0]:
@@ -99,19 +131,23 @@ def summarize(results: dict[str, list[EpisodeResult]]) -> dict[str, dict]:
                 "episodes_better": int(np.sum(diff > 0)),
             }
             entry[f"behaviour_diff_vs_{names[0]}"] = {
-                m: _mean_sem([a.behaviour.get(m, np.nan) - b.behaviour.get(m, np.nan)
+                m: _mean_sem([_difference(a.behaviour.get(m), b.behaviour.get(m))
                               for a, b in zip(rs, results[names[0]], strict=True)])
                 for m in METRICS}
         out[name] = entry
     return out
 
 
+def _difference(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a - b
+
+
 def _mean_sem(values: list[float]) -> dict[str, float]:
     """Mean and standard error over the episodes where the metric exists (NaN: none)."""
-    v = np.asarray(values, dtype=np.float64)
+    v = np.asarray([np.nan if x is None else x for x in values], dtype=np.float64)
     v = v[np.isfinite(v)]
     if len(v) == 0:
-        return {"mean": float("nan"), "sem": float("nan"), "n": 0}
+        return {"mean": None, "sem": None, "n": 0}
     sem = float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else 0.0
     return {"mean": float(v.mean()), "sem": sem, "n": int(len(v))}
 
@@ -127,9 +163,9 @@ def format_behaviour_table(summary: dict[str, dict]) -> str:
         row = f"{m:<26}"
         for n in names:
             b = summary[n]["behaviour"][m]
-            row += f"{b['mean']:>12.2f} +- {b['sem']:<5.2f}"
+            row += (f"{b['mean']:>12.2f} +- {b['sem']:<5.2f}" if b["n"] else f"{'-':>20}")
         d = summary[names[-1]].get(diff_key, {}).get(m)
-        if d is not None:
+        if d is not None and d["n"]:
             row += f"{d['mean']:>+13.2f} +- {d['sem']:<5.2f}"
         lines.append(row)
     return "\n".join(lines)

@@ -18,6 +18,7 @@ with).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import pathlib
 import sys
@@ -49,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=100_000, help="episode i uses seed + i")
     p.add_argument("--episode-decisions", type=int, default=128)
     p.add_argument("--models-dir", default=str(manifest.MODELS_DIR))
+    p.add_argument("--workers", type=int, default=2,
+                   help="episodes run in this many processes (the results do not change)")
     p.add_argument("--frozen-icm", action="store_true", help="do not let the ICM learn")
     p.add_argument("--personalities", default=None,
                    help="comma-separated personalities drawn per episode (default: those "
@@ -77,10 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     config = BrainEnvConfig(max_decisions=args.episode_decisions, models_dir=models_dir,
                             skills=skills, personalities=personalities)
     t0 = time.perf_counter()
-    results = evaluate({"uniform-random": RandomPolicy(args.seed),
-                        "trained": SB3Policy(models_dir / BRAIN_MODEL, seed=args.seed,
-                                              data=model)}, seeds, config, icm,
-                       icm_learning=not args.frozen_icm)
+    results = evaluate({"uniform-random": RandomPolicy,
+                        "trained": functools.partial(SB3Policy, models_dir / BRAIN_MODEL,
+                                                     data=model)}, seeds, config, icm,
+                       icm_learning=not args.frozen_icm, workers=args.workers)
     summary = summarize(results)
     print(format_table(summary))
     print()

@@ -19,6 +19,7 @@ model) are copied to ``models/`` and recorded in models/MANIFEST.json.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import pathlib
 import platform
@@ -284,9 +285,10 @@ def train(args: Args) -> dict:
     t_eval = time.perf_counter()
     seeds = [args.eval_seed + i for i in range(args.eval_episodes)]
     # Both policies get the skills training had, even if a model lands or goes meanwhile.
-    results = evaluate({"uniform-random": RandomPolicy(args.eval_seed),
-                        "trained": SB3Policy(model_path, seed=args.eval_seed)},
-                       seeds, replace(env_config(args), skills=trained_with), icm_state)
+    results = evaluate({"uniform-random": RandomPolicy,
+                        "trained": functools.partial(SB3Policy, model_path)},
+                       seeds, replace(env_config(args), skills=trained_with), icm_state,
+                       workers=min(args.n_envs, 2))
     summary = summarize(results)
     eval_wall = time.perf_counter() - t_eval
     (run_dir / "eval.json").write_text(json.dumps(

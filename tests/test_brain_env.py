@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 import math
@@ -35,7 +36,7 @@ SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY})
 class Always:
     """A policy that always proposes one skill."""
 
-    def __init__(self, skill: SkillId) -> None:
+    def __init__(self, skill: SkillId, seed: int = 0) -> None:
         self.skill = int(skill)
         self.name = f"always-{SkillId(skill).skill_name}"
 
@@ -350,13 +351,14 @@ def test_evaluation_episodes_are_paired_and_independent_of_order(tmp_path):
     env = short_env(tmp_path)
     state = env.icm_state()
     config = BrainEnvConfig(models_dir=tmp_path, max_decisions=5)
-    policies = {"random": RandomPolicy(4), "lie": Always(SkillId.LIE_BELLY)}
+    policies = {"random": RandomPolicy, "lie": functools.partial(Always, SkillId.LIE_BELLY)}
     ab = evaluate(policies, [11, 12], config, state)
-    policies["random"] = RandomPolicy(4)
-    ba = evaluate({"random": RandomPolicy(4), "lie": Always(SkillId.LIE_BELLY)}, [12, 11],
-                  config, state)
-    assert ab["lie"][0].reward == ba["lie"][1].reward  # the ICM restarts every episode
+    ba = evaluate(policies, [12, 11], config, state, workers=2)
+    # the ICM and the policy restart every episode: order and processes change nothing
+    assert ab["lie"][0].reward == ba["lie"][1].reward
     assert ab["lie"][1].reward == ba["lie"][0].reward
+    assert ab["random"][0].reward == ba["random"][1].reward
+    assert ab["random"][0].behaviour == ba["random"][1].behaviour
     summary = summarize(ab)
     assert summary["lie"]["paired_diff_vs_random"]["mean"] == pytest.approx(
         np.mean([b.reward - a.reward for a, b in zip(ab["random"], ab["lie"], strict=True)]))
