@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import logging
+import math
 import pathlib
 import threading
 from collections import Counter
@@ -33,7 +34,7 @@ from petcat_brain.attractor import (
 )
 from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
 from petcat_brain.installed import mask_uninstalled
-from petcat_brain.mood import MoodProcess, RewardWeights
+from petcat_brain.mood import TOUCH_MOOD, MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
 from petcat_brain.personality import Personality
 from petcat_msgs_py.entities import Entity
@@ -45,6 +46,11 @@ log = logging.getLogger(__name__)
 BRAIN_MODEL = "brain.zip"
 TRAIN_COMMAND = "python scripts/train_brain.py"
 POLICY_KINDS = ("auto", "trained", "random")
+
+#: Touches closer together than this (s) move the mood once.
+TOUCH_REFRACTORY_S = 1.0
+#: The mood dimension that decides whether a cat goes to a person.
+SOCIABILITY = 2
 
 
 # --------------------------------------------------------------------------- policies
@@ -211,6 +217,7 @@ class BrainCore:
         """times stay was sent because the running skill is blocked in the mode"""
         self._time: float | None = None
         self._forced = cfg.forced_mode
+        self._last_touch = -math.inf
 
     # ------------------------------------------------------------------ time
     @property
@@ -320,12 +327,32 @@ class BrainCore:
             skill = self.stop_blocked() or SkillId.HOLD
         if skill is not SkillId.HOLD:
             self.running = skill
-        goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target)
+        goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target,
+                                 person=self.person_to_approach(inputs.person))
         mode_name = self.mode.value if self.mode is not None else "none"
         self.dispatches[(mode_name, skill.skill_name)] += 1
         return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
                         skill=skill, outcome=gated.outcome, goal=goal,
                         observation=observation, not_installed=usable != chosen)
+
+    def touch(self, intensity: float, now: float) -> bool:
+        """A touch of ``intensity`` in [0, 1] at ``now``: the mood moves by the
+        personality's touch_response x intensity x TOUCH_MOOD, at most once per
+        TOUCH_REFRACTORY_S (a sensor streaming at 10 Hz is one touch a second). Whether it
+        moved the mood."""
+        self.advance(now)
+        gain = self.config.personality.touch_response * float(intensity)
+        if gain <= 0.0 or now - self._last_touch < TOUCH_REFRACTORY_S:
+            return False
+        self._last_touch = float(now)
+        self.mood.nudge(gain * TOUCH_MOOD)
+        return True
+
+    def person_to_approach(self, person: np.ndarray | None) -> np.ndarray | None:
+        """``person`` when this personality goes to people and is sociable now, else None."""
+        if person is None or not self.config.personality.approach_person:
+            return None
+        return person if self.mood.values[SOCIABILITY] > 0.0 else None
 
     def stop_blocked(self) -> SkillId | None:
         """STAY when the current mode hard-blocks the running skill (the mode changed while

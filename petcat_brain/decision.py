@@ -33,6 +33,8 @@ MIN_WAYPOINT_DISTANCE = 1.0
 #: Stalking advances at most this far per decision and stops this far short of the target.
 STALK_STEP = 0.5
 STALK_STANDOFF = 0.6
+#: A cat that goes to a person settles this far from them (m).
+PERSON_STANDOFF = 0.5
 _WAYPOINT_TRIES = 64
 
 
@@ -143,15 +145,20 @@ class GoalSelector:
         return None
 
     def select(self, mode: Mode | None, trunk_xy: np.ndarray,
-               play_target: np.ndarray | None) -> np.ndarray:
-        """Goal for ``mode``; with the attractor off (mode None) any goal kind, at random."""
+               play_target: np.ndarray | None, person: np.ndarray | None = None
+               ) -> np.ndarray:
+        """Goal for ``mode``; with the attractor off (mode None) any goal kind, at random.
+        With a ``person`` to go to, the vantage and waypoint goals (OBSERVING, EXPLORING)
+        become a spot beside the person."""
         trunk_xy = np.asarray(trunk_xy, dtype=float)[:2]
         if mode is None:
             kind = list(GoalKind)[int(self._rng.integers(len(GoalKind)))]
         else:
             kind = MODE_TABLE[mode].goal
         ball = self.ball_position(play_target)
-        if kind is GoalKind.BALL and ball is not None:
+        if person is not None and kind in (GoalKind.VANTAGE, GoalKind.WAYPOINT):
+            goal = beside(trunk_xy, np.asarray(person, dtype=float)[:2])
+        elif kind is GoalKind.BALL and ball is not None:
             goal = ball
         elif kind is GoalKind.STALK and ball is not None:
             goal = stalk_step(trunk_xy, ball)
@@ -212,6 +219,16 @@ class GoalSelector:
             outward[axis] = 1.0 if rel[axis] >= 0 else -1.0
             n = 1.0
         return nearest + outward / n * GOAL_CLEARANCE
+
+
+def beside(trunk_xy: np.ndarray, person_xy: np.ndarray,
+           distance: float = PERSON_STANDOFF) -> np.ndarray:
+    """Where to settle by a person: ``distance`` from them on the cat's side."""
+    delta = np.asarray(trunk_xy, dtype=float) - person_xy
+    n = float(np.linalg.norm(delta))
+    if n < 1e-6:
+        return person_xy + np.array([distance, 0.0])
+    return person_xy + delta / n * distance
 
 
 def stalk_step(trunk_xy: np.ndarray, target_xy: np.ndarray,

@@ -86,6 +86,11 @@ def reward_weights_of(mood_values: np.ndarray) -> RewardWeights:
     return RewardWeights(curiosity=float(w[0]), comfort=float(w[1]), play=float(w[2]))
 
 
+#: Latent mood shift of one touch at intensity 1 and touch_response 1 (energy, alertness,
+#: sociability, curiosity, comfort, play): petting calms a cat and makes it sociable.
+TOUCH_MOOD = np.array([-0.3, -0.3, 0.8, 0.0, 0.6, 0.0])
+
+
 class MoodProcess:
     """Seeded mood latent. ``enabled=False`` holds the mood at exactly zero (ablation)."""
 
@@ -124,6 +129,13 @@ class MoodProcess:
         noise = self._std * np.sqrt(-np.expm1(-2.0 * dt / self._tau))
         self._x = self._mean + (self._x - self._mean) * decay
         self._x = self._x + noise * self._rng.standard_normal(MOOD_DIM)
+        return self.values
+
+    def nudge(self, delta: np.ndarray) -> np.ndarray:
+        """Shift the latent state by ``delta`` (an event such as a touch); the process then
+        relaxes back towards its mean at its own time constant."""
+        if self.enabled:
+            self._x = self._x + np.asarray(delta, dtype=np.float64)
         return self.values
 
     @property

@@ -8,8 +8,10 @@ and then /petcat/skill. /petcat/mode is latched and published on every change; /
 at ``mood_rate_hz``; /diagnostics at 1 Hz (steady clock, so a brain waiting for /clock still
 reports).
 
-Subscribes /odom, /imu/data (optional), /petcat/play_target, /petcat/active_skill and
-/petcat/entities. Bad messages are counted on /diagnostics, logged (throttled) and ignored.
+Subscribes /odom, /imu/data (optional), /petcat/play_target, /petcat/active_skill,
+/petcat/entities, and the people inputs /petcat/person (where someone is) and
+/petcat/touch (petting), which act through the personality's touch_response and
+approach_person. Bad messages are counted on /diagnostics, logged (throttled) and ignored.
 /odom and /imu/data arrive at up to 250 Hz but matter only at a decision, so they are taken
 serialized (no per-message deserialisation, about half the CPU) and decoded when the brain
 decides; a bad one is counted then.
@@ -32,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Float32MultiArray, String, UInt8
+from std_msgs.msg import Float32, Float32MultiArray, String, UInt8
 from visualization_msgs.msg import MarkerArray
 
 from petcat_brain.brain_core import BrainConfig, BrainCore, Decision, load_policy
@@ -99,6 +101,11 @@ class BrainNode(Node):
         self._subscribe(PointStamped, topics.PLAY_TARGET, qos.SENSOR, lambda msg:
                         self.runner.on_play_target(codec.decode_point(msg, "play target")[1],
                                                    self._now()))
+        self._subscribe(PointStamped, topics.PERSON, qos.SENSOR, lambda msg:
+                        self.runner.on_person(codec.decode_point(msg, "person")[1],
+                                              self._now()))
+        self._subscribe(Float32, topics.TOUCH, qos.DEFAULT, lambda msg:
+                        self.runner.on_touch(codec.decode_touch(msg), self._now()))
         self._subscribe(String, topics.ACTIVE_SKILL, qos.LATCHED, lambda msg:
                         self.runner.on_active_skill(codec.decode_active_skill(msg),
                                                     self._now()))

@@ -40,6 +40,9 @@ class ObservationInputs:
     """seconds since /petcat/active_skill last changed"""
     play_target: np.ndarray | None = None
     """play target position in odom (x, y[, z]), None when none is seen"""
+    person: np.ndarray | None = None
+    """a person's position in odom (/petcat/person), None when none is known; steers walk
+    goals (``Personality.approach_person``), not part of the observation"""
 
     @classmethod
     def from_state(

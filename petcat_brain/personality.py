@@ -14,6 +14,8 @@ live in ``petcat_brain/personalities/``; a user's own is any YAML file with the 
     temperature: 0.8
     decision_period_s: [3.0, 8.0]
     mood: {time_constant: 300.0, stationary_std: 0.3, mean: [-0.4, 0.0, 0.2, 0.0, 0.3, 0.0]}
+    touch_response: 1.0
+    approach_person: true
 
 ``load_personality("house_cat")`` or ``load_personality("path/to/sleepy.yaml")``; a bad file
 raises ``PersonalityError`` naming the file, the key and what is valid.
@@ -52,10 +54,16 @@ class Personality:
     decision_period_s: tuple[float, float] = (PERIOD_LOW_S, PERIOD_HIGH_S)
     """T ~ U(low, high) between brain decisions, seconds"""
     mood: MoodParams = field(default_factory=MoodParams)
+    touch_response: float = 0.0
+    """>= 0; how far a touch (/petcat/touch, intensity 1) moves the mood: sociability and
+    comfort up, energy and alertness down, by this times TOUCH_MOOD (0: touches ignored)"""
+    approach_person: bool = False
+    """OBSERVING and EXPLORING walk to a person (/petcat/person) while the mood's
+    sociability is above 0, instead of a vantage spot or a waypoint"""
 
 
 BOUNDS = {"mode_persistence": (0.0, 20.0), "min_dwell_s": (0.0, 3600.0),
-          "temperature": (0.05, 10.0)}
+          "temperature": (0.05, 10.0), "touch_response": (0.0, 5.0)}
 MOOD_KEYS = {"time_constant", "stationary_std", "mean"}
 
 
@@ -136,6 +144,11 @@ def parse_personality(raw: object, where: str) -> Personality:
         values["decision_period_s"] = (low, high)
     if "mood" in raw:
         values["mood"] = _mood(where, raw["mood"])
+    if "approach_person" in raw:
+        if not isinstance(raw["approach_person"], bool):
+            raise PersonalityError(f"{where}: approach_person = {raw['approach_person']!r} "
+                                   "must be true or false")
+        values["approach_person"] = raw["approach_person"]
     return Personality(**values)
 
 

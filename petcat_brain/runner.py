@@ -38,6 +38,8 @@ from petcat_runtime.log import Log, Throttle
 
 #: A play target not heard from for this long is no longer seen.
 PLAY_TARGET_TIMEOUT_S = 1.0
+#: A person not heard from for this long is gone (a tracker publishes while it sees them).
+PERSON_TIMEOUT_S = 2.0
 #: Odometry / IMU older than this is not used: the brain waits for fresh data.
 STATE_TIMEOUT_S = 2.0
 #: Sampled periods and decision times kept for inspection (tests, dashboards).
@@ -89,6 +91,8 @@ class BrainRunner:
         self._fallen_at = -math.inf
         self._play_target: np.ndarray | None = None
         self._play_target_at = -math.inf
+        self._person: np.ndarray | None = None
+        self._person_at = -math.inf
         self._entities_heard = False
         self._clock_valid = False
         self._started_at = 0.0
@@ -156,6 +160,21 @@ class BrainRunner:
     def on_play_target(self, xyz: np.ndarray, now: float) -> None:
         self._play_target, self._play_target_at = np.asarray(xyz), now
 
+    def on_person(self, xyz: np.ndarray, now: float) -> None:
+        """Where a person is (odom); known for PERSON_TIMEOUT_S."""
+        self._person, self._person_at = np.asarray(xyz, dtype=float), now
+        self.counts["person_updates"] += 1
+
+    def on_touch(self, intensity: float, now: float) -> None:
+        """The cat is touched (petting intensity in [0, 1]); the personality decides what
+        it does to the mood."""
+        self.counts["touches"] += 1
+        if self.core.touch(intensity, now):
+            self.counts["touches_felt"] += 1
+            self.log.info(f"touched (intensity {intensity:.2f}): mood "
+                          + ", ".join(f"{k} {v:+.2f}" for k, v in
+                                      zip(MOOD_LABELS, self.core.mood.values, strict=True)))
+
     def on_active_skill(self, name: str, now: float) -> None:
         """The executor's active skill; a change restarts the time in skill."""
         if name != self.active_skill:
@@ -189,8 +208,10 @@ class BrainRunner:
     def inputs(self, now: float) -> ObservationInputs:
         """What the brain observes at ``now`` (besides its mood)."""
         seen = now - self._play_target_at <= PLAY_TARGET_TIMEOUT_S
+        person_known = now - self._person_at <= PERSON_TIMEOUT_S
         return ObservationInputs(base=self._base, time_in_skill=self.time_in_skill(now),
-                                 play_target=self._play_target if seen else None)
+                                 play_target=self._play_target if seen else None,
+                                 person=self._person if person_known else None)
 
     # ------------------------------------------------------------------ decisions
     def waiting(self, now: float) -> str | None:

@@ -21,6 +21,8 @@ ACTIVE_SKILL = "/petcat/active_skill"
 MODE = "/petcat/mode"
 MOOD = "/petcat/mood"
 PLAY_TARGET = "/petcat/play_target"
+PERSON = "/petcat/person"
+TOUCH = "/petcat/touch"
 ENTITIES = "/petcat/entities"
 DIAGNOSTICS = "/diagnostics"
 
@@ -58,6 +60,8 @@ CONTRACT: tuple[Topic, ...] = (
     Topic(MOOD, "std_msgs/Float32MultiArray", "default", "brain", "all"),
     Topic(PLAY_TARGET, "geometry_msgs/PointStamped", "sensor", "sim", "brain"),
     Topic(ENTITIES, "visualization_msgs/MarkerArray", "latched", "sim", "brain"),
+    Topic(PERSON, "geometry_msgs/PointStamped", "sensor", "user", "brain"),
+    Topic(TOUCH, "std_msgs/Float32", "default", "user", "brain"),
     Topic(DIAGNOSTICS, "diagnostic_msgs/DiagnosticArray", "default", "every node", "all"),
 )
 

@@ -81,7 +81,7 @@ class SimConfig(ParameterTable):
     real_time_factor: float = param(
         1.0, "realtime mode: sim seconds per wall second the loop is paced to",
         low=0.05, high=20.0)
-    seed: int = param(0, "random seed (fallen initial pose)", low=0, high=2**31 - 1)
+    seed: int = param(0, "random seed (fallen initial pose, ball rolls)", low=0, high=2**31 - 1)
     scene: str = param("living_room", "living_room (tagged entities + ball) or flat (floor)",
                        choices=SCENES)
     ball_roll_interval_s: float = param(

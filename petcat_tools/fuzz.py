@@ -28,7 +28,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, UInt8
+from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension, String, UInt8
 from visualization_msgs.msg import Marker, MarkerArray
 
 from petcat_msgs_py import robot, topics
@@ -51,7 +51,7 @@ SUBSCRIPTIONS: dict[str, tuple[str, ...]] = {
     "skill_executor": (topics.JOINT_STATES, topics.IMU, topics.ODOM, topics.SKILL,
                        topics.GOAL, topics.CMD_VEL, topics.MODE),
     "brain": (topics.ODOM, topics.IMU, topics.PLAY_TARGET, topics.ACTIVE_SKILL,
-              topics.ENTITIES),
+              topics.ENTITIES, topics.PERSON, topics.TOUCH),
 }
 #: Subscribed topics no generator covers, and why.
 NOT_FUZZED: dict[str, str] = {
@@ -75,6 +75,8 @@ MESSAGE_TYPES: dict[str, type] = {
     topics.PLAY_TARGET: PointStamped,
     topics.ACTIVE_SKILL: String,
     topics.ENTITIES: MarkerArray,
+    topics.PERSON: PointStamped,
+    topics.TOUCH: Float32,
 }
 #: Stamps of fuzzed robot-state instants start here (s): far beyond any real run, so no
 #: fuzzed message ever completes an instant together with the real robot's messages.
@@ -425,6 +427,13 @@ def _overflow_stamp(rng: np.random.Generator) -> Time:
     return _time(int(rng.integers(0, 1000)), int(rng.integers(1_000_000_000, 2**32)))
 
 
+def _touch_value(value_fn: Callable[[np.random.Generator], float]) -> Mutator:
+    def mutate(rng, msg):
+        msg.data = value_fn(rng)
+        return msg
+    return mutate
+
+
 def _twist_value(value_fn: Callable[[np.random.Generator], float]) -> Mutator:
     # Only (linear.x, linear.y, angular.z) command the walk; the other three are ignored.
     def mutate(rng, msg):
@@ -606,6 +615,14 @@ KINDS: dict[str, tuple[Kind, ...]] = {
     topics.SKILL: (Kind("unknown_skill_id", "unknown_id", _skill_unknown),),
     topics.GOAL: _point_kinds(),
     topics.PLAY_TARGET: _point_kinds(),
+    topics.PERSON: _point_kinds(),
+    topics.TOUCH: (
+        Kind("nan", "non_finite", _touch_value(_non_finite)),
+        Kind("huge", "out_of_range", _touch_value(  # (float32: no 1e300)
+            lambda r: float(r.choice((1e3, 1e9, 1e30))) * float(r.choice((-1.0, 1.0))))),
+        Kind("negative", "out_of_range", _touch_value(lambda r: -float(r.uniform(0.01, 1)))),
+        Kind("over_one", "out_of_range", _touch_value(lambda r: float(r.uniform(1.01, 10)))),
+    ),
     topics.CMD_VEL: (
         Kind("nan", "non_finite", _twist_value(_non_finite)),
         Kind("huge", "out_of_range", _twist_value(_huge)),
@@ -662,8 +679,10 @@ class FaultGenerator:
             return codec.encode_odometry(ref)
         if topic == topics.SKILL:
             return codec.encode_skill(SkillId.STAY)
-        if topic in (topics.GOAL, topics.PLAY_TARGET):
+        if topic in (topics.GOAL, topics.PLAY_TARGET, topics.PERSON):
             return codec.encode_point(np.array([1.0, 0.5, 0.0]), 1.0)
+        if topic == topics.TOUCH:
+            return codec.encode_touch(0.5)
         if topic == topics.CMD_VEL:
             return codec.encode_twist(0.2, 0.0, 0.1)
         if topic == topics.MODE:

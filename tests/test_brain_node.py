@@ -340,3 +340,30 @@ def test_the_personality_parameter_reaches_the_core(make_harness) -> None:
     assert personality.name == "house_cat" and personality.mode_persistence > 0
     assert h.brain.core.attractor.persistence == personality.mode_persistence
     assert h.brain.core.attractor.min_dwell == personality.min_dwell_s
+
+
+def test_people_topics_reach_the_brain_and_bad_ones_are_refused(make_harness) -> None:
+    """A touch moves a house cat's mood (sociability up), a person is known for a while,
+    and out-of-range or foreign-frame messages are counted, never crash the node."""
+    from std_msgs.msg import Float32
+
+    h = make_harness(personality="house_cat", policy="random", mood_enabled=True)
+    pub_touch = h.node.create_publisher(Float32, topics.TOUCH, qos.DEFAULT)
+    pub_person = h.node.create_publisher(PointStamped, topics.PERSON, qos.SENSOR)
+    runner = h.brain.runner
+    before = h.brain.core.mood.latent
+    h.spin_until(lambda: runner.counts["touches_felt"] >= 1, 5.0, "a felt touch",
+                 tick=lambda: pub_touch.publish(codec.encode_touch(1.0)))
+    shift = h.brain.core.mood.latent - before
+    assert shift[2] > 0.5 and shift[4] > 0.3  # sociability and comfort up (minus drift)
+    h.spin_until(lambda: runner.counts["person_updates"] >= 1, 5.0, "a person",
+                 tick=lambda: pub_person.publish(codec.encode_point(np.array([1.0, 0.5, 0]),
+                                                                    0.0)))
+    person = runner.inputs(h.brain._now()).person
+    np.testing.assert_allclose(person[:2], [1.0, 0.5])
+    far = codec.encode_point(np.array([1.0, 0.5, 0.0]), 0.0)
+    far.header.frame_id = "map"
+    h.spin_until(lambda: runner.rejections.count(topics.TOUCH, "out_of_range") >= 1
+                 and runner.rejections.count(topics.PERSON, "wrong_frame") >= 1, 5.0,
+                 "both rejections", tick=lambda: (pub_touch.publish(Float32(data=3.0)),
+                                                  pub_person.publish(far)))

@@ -40,7 +40,7 @@ petcat_sim:
     # range [0.05, 20]
     real_time_factor: 1.0
 
-    # random seed (fallen initial pose)
+    # random seed (fallen initial pose, ball rolls)
     # range [0, 2147483647]
     # seed: 0  # run_all.py: use --seed
 

@@ -15,6 +15,7 @@ from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import (
+    Float32,
     Float32MultiArray,
     Float64MultiArray,
     MultiArrayDimension,
@@ -29,6 +30,7 @@ from petcat_msgs_py.errors import (
     FrameError,
     JointNameError,
     LayoutError,
+    NonFiniteError,
     RangeError,
     UnknownIdError,
 )
@@ -366,6 +368,21 @@ def decode_point(msg: object, what: str = "goal") -> tuple[float, np.ndarray]:
     return _checked_stamp(header, what), xyz
 
 
+def encode_touch(intensity: float) -> Float32:
+    return Float32(data=float(intensity))
+
+
+def decode_touch(msg: object) -> float:
+    """std_msgs/Float32 -> petting intensity in [0, 1] (0: none, 1: firm)."""
+    try:
+        value = float(msg.data)
+    except (AttributeError, TypeError, ValueError):
+        raise ContractError("touch: not a std_msgs/Float32") from None
+    if not math.isfinite(value):
+        raise NonFiniteError("touch: intensity is not finite; send 0 (none) to 1 (firm)")
+    if not 0.0 <= value <= 1.0:
+        raise RangeError(f"touch: intensity {value:g} is outside [0, 1] (0: none, 1: firm)")
+    return value
 
 
 def decode_twist(msg: object) -> np.ndarray:
