@@ -222,6 +222,8 @@ class BrainEnv(gym.Env):
             cfg.models_dir, policy_loader=self._load_policy))
         self._reset_done = False
         self.episode_seed = 0
+        self.person: np.ndarray | None = None
+        """where a person is (odom xyz), reported like /petcat/person; None: nobody"""
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None
@@ -245,6 +247,7 @@ class BrainEnv(gym.Env):
             ball_xy = self._free_spot(xy)
             self.physics.place_ball(np.array([*ball_xy, BALL_RADIUS]))
         self.rig.fresh_executor()
+        self.person = None
         self._reset_done = True
         self.runner = BrainRunner(self.core, _ExecutorSink(self), _log)
         self.log = RolloutLog()
@@ -401,6 +404,12 @@ class BrainEnv(gym.Env):
         self.runner.on_fallen(fall.is_fallen(self.state), now)
         if self.physics.has_ball:
             self.runner.on_play_target(self.physics.ball_position(), now)
+        if self.person is not None:
+            self.runner.on_person(self.person, now)
+
+    def touch(self, intensity: float) -> None:
+        """The cat is touched now, as by a /petcat/touch message."""
+        self.runner.on_touch(float(intensity), self.physics.time)
 
     def _observe(self) -> np.ndarray:
         self._report_state(self._now)
