@@ -266,6 +266,7 @@ class Outcome(str, enum.Enum):
     SUPPRESSED = "suppressed"  # out of list, replaced by HOLD
     HARD_BLOCKED = "hard_blocked"  # blocked in the mode, replaced by HOLD
     UNGATED = "ungated"  # attractor disabled: everything passes
+    TO_REST_SPOT = "to_rest_spot"  # RESTING begun away from a comfort spot: walk there first
 
 
 @dataclass(frozen=True)

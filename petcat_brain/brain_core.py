@@ -51,6 +51,8 @@ POLICY_KINDS = ("auto", "trained", "random")
 TOUCH_REFRACTORY_S = 1.0
 #: The mood dimension that decides whether a cat goes to a person.
 SOCIABILITY = 2
+#: A walk to the rest spot (``Personality.walk_to_rest``) has arrived this close (m).
+REST_SPOT_REACHED = 0.35
 
 
 # --------------------------------------------------------------------------- policies
@@ -218,6 +220,8 @@ class BrainCore:
         self._time: float | None = None
         self._forced = cfg.forced_mode
         self._last_touch = -math.inf
+        self.to_rest_spot = False
+        """RESTING has begun and the cat is still on its way to a comfort spot"""
 
     # ------------------------------------------------------------------ time
     @property
@@ -266,7 +270,7 @@ class BrainCore:
                 change = self.attractor.check(self.mood.mode_drive())
                 if change is not None:
                     changes.append(change)
-                    self.goals.new_visit()
+                    self._new_visit(change.mode)
         self.mood.step(now - self._time)
         self._time = now
         return changes
@@ -290,7 +294,7 @@ class BrainCore:
         change = self.attractor.force(mode, now)
         if change is not None:
             changes.append(change)
-            self.goals.new_visit()
+            self._new_visit(change.mode)
         return changes
 
     def set_decision_period(self, fixed: float | None) -> None:
@@ -321,19 +325,25 @@ class BrainCore:
         chosen = SkillId.parse(action)
         usable = mask_uninstalled(chosen, self.installed)
         gated: GateResult = self.gate.apply(self.mode, usable)
-        skill = gated.skill
-        if skill is SkillId.HOLD:
+        goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target,
+                                 person=self.person_to_approach(inputs.person))
+        skill, outcome = gated.skill, gated.outcome
+        if self._walking_to_rest(inputs.base.position[:2], goal):
+            skill, outcome = SkillId.WALK, Outcome.TO_REST_SPOT
+        elif skill is SkillId.HOLD:
             # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
             skill = self.stop_blocked() or SkillId.HOLD
         if skill is not SkillId.HOLD:
             self.running = skill
-        goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target,
-                                 person=self.person_to_approach(inputs.person))
         mode_name = self.mode.value if self.mode is not None else "none"
         self.dispatches[(mode_name, skill.skill_name)] += 1
         return Decision(time=float(now), mode=self.mode, proposed=gated.proposed,
-                        skill=skill, outcome=gated.outcome, goal=goal,
+                        skill=skill, outcome=outcome, goal=goal,
                         observation=observation, not_installed=usable != chosen)
+
+    def _new_visit(self, mode: Mode) -> None:
+        self.goals.new_visit()
+        self.to_rest_spot = mode is Mode.RESTING and self.config.personality.walk_to_rest
 
     def touch(self, intensity: float, now: float) -> bool:
         """A touch of ``intensity`` in [0, 1] at ``now``: the mood moves by the
@@ -354,11 +364,22 @@ class BrainCore:
             return None
         return person if self.mood.values[SOCIABILITY] > 0.0 else None
 
+    def _walking_to_rest(self, trunk_xy: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether this RESTING decision still walks to the comfort spot ``goal``."""
+        if self.to_rest_spot and (self.mode is not Mode.RESTING
+                                  or SkillId.WALK not in self.installed or np.hypot(
+                *(np.asarray(trunk_xy)[:2] - goal[:2])) <= REST_SPOT_REACHED):
+            self.to_rest_spot = False  # arrived (or the mode moved on): rest as usual
+        return self.to_rest_spot
+
     def stop_blocked(self) -> SkillId | None:
         """STAY when the current mode hard-blocks the running skill (the mode changed while
         it ran), else None. Callers send it at once at a mode change, not at the next
-        decision: a get_up in between would otherwise return to the blocked walk."""
+        decision: a get_up in between would otherwise return to the blocked walk. A walk
+        to the rest spot is not stopped."""
         if self.mode is None or skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
+            return None
+        if self.to_rest_spot and self.running is SkillId.WALK:
             return None
         self.running = SkillId.STAY
         self.blocked_holds_replaced += 1

@@ -16,6 +16,7 @@ live in ``petcat_brain/personalities/``; a user's own is any YAML file with the 
     mood: {time_constant: 300.0, stationary_std: 0.3, mean: [-0.4, 0.0, 0.2, 0.0, 0.3, 0.0]}
     touch_response: 1.0
     approach_person: true
+    walk_to_rest: true
 
 ``load_personality("house_cat")`` or ``load_personality("path/to/sleepy.yaml")``; a bad file
 raises ``PersonalityError`` naming the file, the key and what is valid.
@@ -60,6 +61,9 @@ class Personality:
     approach_person: bool = False
     """OBSERVING and EXPLORING walk to a person (/petcat/person) while the mood's
     sociability is above 0, instead of a vantage spot or a waypoint"""
+    walk_to_rest: bool = False
+    """RESTING begun away from a comfort spot (bed, couch, sunny patch) first walks there,
+    whatever the policy proposes, then rests as usual (the paper blocks walk in RESTING)"""
 
 
 BOUNDS = {"mode_persistence": (0.0, 20.0), "min_dwell_s": (0.0, 3600.0),
@@ -144,11 +148,11 @@ def parse_personality(raw: object, where: str) -> Personality:
         values["decision_period_s"] = (low, high)
     if "mood" in raw:
         values["mood"] = _mood(where, raw["mood"])
-    if "approach_person" in raw:
-        if not isinstance(raw["approach_person"], bool):
-            raise PersonalityError(f"{where}: approach_person = {raw['approach_person']!r} "
-                                   "must be true or false")
-        values["approach_person"] = raw["approach_person"]
+    for key in ("approach_person", "walk_to_rest"):
+        if key in raw:
+            if not isinstance(raw[key], bool):
+                raise PersonalityError(f"{where}: {key} = {raw[key]!r} must be true or false")
+            values[key] = raw[key]
     return Personality(**values)
 
 

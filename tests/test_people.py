@@ -127,3 +127,26 @@ def test_touch_messages_are_checked(data, error):
     with pytest.raises(error):
         codec.decode_touch(SimpleNamespace(data=data))
     assert codec.decode_touch(codec.encode_touch(0.25)) == pytest.approx(0.25)
+
+
+def test_a_house_cat_walks_to_a_comfort_spot_before_it_rests():
+    """RESTING begun away from the soft spots: walk to one whatever the policy proposes,
+    then the paper's RESTING gate (walk blocked) once it is there."""
+    core = core_of(load_personality("house_cat"))
+    core.set_forced_mode(Mode.RESTING, 1.0)
+    assert core.to_rest_spot
+    far = core.apply(int(SkillId.LIE_BELLY), inputs_at((0.0, 0.0)), 2.0)
+    assert far.skill is SkillId.WALK and far.outcome.value == "to_rest_spot"
+    spot = far.goal
+    assert core.stop_blocked() is None  # the walk there is not stopped
+    there = core.apply(int(SkillId.WALK), inputs_at(spot[:2]), 4.0)
+    assert there.skill is not SkillId.WALK and not core.to_rest_spot
+    assert core.apply(int(SkillId.LIE_BELLY), inputs_at(spot[:2]), 6.0).skill is \
+        SkillId.LIE_BELLY
+
+
+def test_the_papers_cat_never_walks_in_resting():
+    core = core_of(load_personality("paper"))
+    core.set_forced_mode(Mode.RESTING, 1.0)
+    assert not core.to_rest_spot
+    assert core.apply(int(SkillId.WALK), inputs_at((0.0, 0.0)), 2.0).skill is not SkillId.WALK

@@ -12,3 +12,6 @@ mood: {time_constant: 300.0, stationary_std: 0.35, mean: [-0.4, -0.1, 0.2, -0.2,
 # sociable house cat walks over to a person instead of a vantage spot or a waypoint.
 touch_response: 1.0
 approach_person: true
+# Naps where a cat naps: RESTING begun away from the bed, the couch or the sunny patch walks
+# there first (slowly: walk runs at 0.3 of its speed in RESTING), then rests.
+walk_to_rest: true
