@@ -219,8 +219,9 @@ def plot_learning_curve(run_dir: pathlib.Path) -> pathlib.Path:
         smooth = np.convolve(reward, np.ones(k) / k, mode="valid")
         ax.plot(steps[k - 1:], smooth, "-", lw=2, label=f"mean of {k}")
     ax.set_ylabel("episode reward")
-    ax.set_title("brain PPO training episodes (each env's ICM learning from scratch; "
-                 "trained vs random: python -m petcat_brain.learning_curve)", fontsize=9)
+    ax.set_title("brain PPO training episodes (each env's ICM learning from scratch)\n"
+                 "trained vs random, measured alike: python -m petcat_brain.learning_curve",
+                 fontsize=9)
     ax.legend()
     for term in ("curiosity", "comfort", "play", "hold"):
         vals = np.array([float(r[term]) if r[term] else np.nan for r in rows])

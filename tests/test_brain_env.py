@@ -406,3 +406,30 @@ def test_behaviour_is_read_from_the_robot_state(tmp_path, skill, posture):
     assert behaviour[posture] > 50.0
     assert behaviour["fallen_pct"] == 0.0
     assert behaviour["mode_switches_per_min"] == 0.0  # the mode is forced
+
+
+def test_the_learning_curve_evaluates_checkpoints_trained_and_random_alike(tmp_path):
+    """On a smoke run: every point has both policies on the same seeds (same episode
+    count, the same decisions per episode), and --install puts the PNG in the manifest."""
+    from petcat_brain import learning_curve
+    from petcat_brain.train import parse_args, train
+
+    models = tmp_path / "models"
+    models.mkdir()
+    run = tmp_path / "run"
+    train(replace(parse_args(["--smoke"]), run_dir=str(run), total_timesteps=64,
+                  checkpoint_every=32, n_steps=16, eval_episodes=1, episode_decisions=6))
+    assert learning_curve.main(["--run-dir", str(run), "--points", "2", "--episodes", "1",
+                                "--workers", "1", "--install", "--models-dir",
+                                str(models)]) == 0
+    curve = json.loads((run / "learning_curve_eval.json").read_text())
+    steps = [p["decisions_trained"] for p in curve["points"]]
+    assert steps[0] < steps[-1] == 64
+    for point in curve["points"]:
+        both = point["summary"]
+        assert both["trained"]["episodes"] == both["uniform-random"]["episodes"] == 1
+        assert both["trained"]["steps_per_episode"] == \
+            both["uniform-random"]["steps_per_episode"] == 6
+    assert (run / learning_curve.CURVE_PNG).stat().st_size > 10_000
+    entry = manifest.read_manifest(models)["models"][learning_curve.INSTALLED_PNG]
+    assert [p["decisions_trained"] for p in entry["points"]] == steps
