@@ -1,7 +1,7 @@
 """What a brain env episode looked like, from the robot's state (no skill labels).
 
 Sampled with the reward streams (10 Hz of sim time): the posture from the trunk
-(``petcat_tools.posture``: lying, crouched, standing, active, fallen), whether the trunk is
+(``petcat_brain.posture``: lying, crouched, standing, active, fallen), whether the trunk is
 in a comfort spot, how near the ball is and whether a paw touches it; per decision, whether
 the walk goal was reached and the mode. ``summary()`` gives the episode's metrics, the same
 for every policy, so a trained brain and a random one can be compared on what they do.
@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from petcat_brain import posture
 from petcat_brain.geometry import distance_to_footprint
 from petcat_sim.scene import BALL_RADIUS
-from petcat_tools import posture
 
 #: Trunk centre within this distance (m) of a soft footprint: in a comfort spot.
 COMFORT_SPOT_DISTANCE = 0.3

@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from petcat_brain import posture
 from petcat_brain.metrics import run_lengths, timeline_metrics
 from petcat_msgs_py import robot, topics
 from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
 from petcat_msgs_py.types import Mode, MotorCommand, projected_gravity
 from petcat_skills.fall import LEVEL_GRAVITY_Z
-from petcat_tools import posture
 
 
 @dataclass
@@ -194,7 +194,7 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
 
 def posture_report(rec: Recording, start: float, end: float) -> dict[str, object]:
     """The posture budget (percent per category), lying and active bouts, from the
-    recorded /odom and /imu/data over the window (``petcat_tools.posture``)."""
+    recorded /odom and /imu/data over the window (``petcat_brain.posture``)."""
     inside = (rec.odom_t >= start) & (rec.odom_t <= end)
     t = rec.odom_t[inside]
     if t.size == 0:
@@ -243,7 +243,7 @@ def table_markdown(report: dict[str, object]) -> str:
     pose = report.get("posture", {})
     if pose.get("samples"):
         lying = pose["lying_bouts"]
-        lines += ["", "Posture from the recorded trunk (petcat_tools.posture), against pet cats:",
+        lines += ["", "Posture from the recorded trunk (petcat_brain.posture), against pet cats:",
                   "", posture.budget_table(pose["budget_percent"]), "",
                   f"- lying bouts: {lying['n']}" + (
                       f", median {lying['median_s']:.1f} s, longest {lying['longest_s']:.1f} s"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from petcat_tools import posture
+from petcat_brain import posture
 
 
 def test_each_category_comes_from_the_trunk_alone() -> None:
