@@ -28,8 +28,9 @@ from petcat_msgs_py.ros import qos  # noqa: E402
 #: Seconds run_all gets after SIGINT (it stops its nodes first), then SIGTERM, SIGKILL.
 RUN_ALL_GRACE = (10.0, 3.0, 3.0)
 RUN_ALL = [sys.executable, str(REPO / "bringup" / "run_all.py")]
-#: Contract topics the graph publishes by itself (/cmd_vel comes only from a user).
-GRAPH_TOPICS = [t.name for t in topics.CONTRACT if t.name != topics.CMD_VEL]
+#: Contract topics the graph publishes by itself (/cmd_vel, /petcat/person and
+#: /petcat/touch come only from a user).
+GRAPH_TOPICS = [t.name for t in topics.CONTRACT if t.publisher != "user"]
 #: Expected rates per simulated second (realtime sim: 250 Hz state, 50 Hz commands).
 RATES_HZ = {topics.JOINT_STATES: 250.0, topics.IMU: 250.0, topics.ODOM: 250.0,
             topics.CLOCK: 250.0, topics.MOTOR_COMMAND: 50.0, topics.PLAY_TARGET: 20.0}

@@ -120,6 +120,10 @@ class Receivers:
                 core.set_mode(codec.decode_mode(msg))
             case topics.PLAY_TARGET:
                 codec.decode_point(msg, "play target")
+            case topics.PERSON:
+                codec.decode_point(msg, "person")
+            case topics.TOUCH:
+                codec.decode_touch(msg)
             case topics.ACTIVE_SKILL:
                 codec.decode_active_skill(msg)
             case topics.ENTITIES:
