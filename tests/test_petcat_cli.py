@@ -236,7 +236,13 @@ def test_topics_lists_the_contract_topics_with_types_and_rates(graph: GraphProbe
         m = re.match(r"^([* ]) (/\S+)\s+(\S+)\s+(\d+)\s+(\d+)\s+(.+?)\s*$", line)
         if m:
             rows[m.group(2)] = (m.group(1), m.group(3), int(m.group(4)), m.group(6))
-    for topic in topics.CONTRACT:  # every one has a publisher or a subscriber in this graph
+    # every one has a publisher or a subscriber in this --no-brain graph, but the people
+    # topics: a user publishes them and only the brain listens
+    for topic in topics.CONTRACT:
+        if topic.publisher == "user" and topic.subscribers == "brain":
+            assert topic.name not in rows, result
+            assert topic.name in result.stdout.split("contract topics not on the graph:")[1]
+            continue
         assert topic.name in rows, f"{topic.name} missing\n{result}"
         mark, type_name, _pubs, _rate = rows[topic.name]
         assert (mark, type_name) == ("*", topic.msg_type), result
