@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     models_dir = pathlib.Path(args.models_dir)
     seeds = [args.seed + i for i in range(args.trials)]
     rows, results = [], {}
+    model = (manifest.verified_bytes(BRAIN_MODEL, models_dir) if args.policy == "trained"
+             else None)  # checked once, not once per trial
     for name in personality_names(args.personalities):
         personality = load_personality(name)
         config = BrainEnvConfig(max_decisions=None, models_dir=models_dir, icm_learning=False,
@@ -89,9 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         trials = []
         for s in seeds:
-            policy = (SB3Policy(models_dir / BRAIN_MODEL, seed=s,
-                                data=manifest.verified_bytes(BRAIN_MODEL, models_dir))
-                      if args.policy == "trained" else RandomPolicy(s))
+            policy = (SB3Policy(models_dir / BRAIN_MODEL, seed=s, data=model)
+                      if model is not None else RandomPolicy(s))
             trials.append(trial(env, policy, s, args))
         results[name] = trials
         rate = float(np.mean([t["success"] for t in trials]))
