@@ -4,10 +4,13 @@
     python scripts/train_brain.py --resume              # continue runs/brain from its checkpoint
     python scripts/train_brain.py --smoke               # seconds: the whole pipeline, tiny
 
-Hyperparameters are the paper's (appendix B): lr 3e-4, entropy 0.05, clip 0.2, gamma 0.99,
-GAE lambda 0.95, n_steps 64, batch 64, n_epochs 2. One env step is one brain decision (1.5-4 s
-of simulated physics), which is why the step budget is far below a locomotion task's; the
-chosen budget and its measurement are written into the manifest entry.
+Each env process plays its rollout of ``n_steps`` decisions on its own with a copy of the
+current policy (``petcat_brain.async_rollouts``: no lockstep wait for the slowest env at
+every decision); the PPO update is SB3's. Hyperparameters are the paper's (appendix B): lr
+3e-4, entropy 0.05, clip 0.2, gamma 0.99, GAE lambda 0.95, n_steps 64, batch 64, n_epochs
+2. One env step is one brain decision (1.5-8 s of simulated physics, by personality), which
+is why the step budget is far below a locomotion task's; the chosen budget and its
+measurement are written into the manifest entry.
 
 Outputs in ``run_dir``: ``episodes.csv`` (every finished episode), ``ppo.csv`` (PPO losses
 per update), ``checkpoints/`` (model + ICM + progress, resumable), ``learning_curve.png``,
@@ -32,6 +35,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import torch
 
+from petcat_brain.async_rollouts import AsyncRolloutPPO, RolloutWorker
 from petcat_brain.brain_core import BRAIN_MODEL, RandomPolicy, SB3Policy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.evaluate import ICM_MODEL, evaluate, format_table, save_icm, summarize
@@ -53,9 +57,9 @@ class Args:
     """Command line of train_brain.py (every field is a --flag)."""
 
     total_timesteps: int = 150_000  # env steps (= brain decisions) in all: the paper's scale
-    n_envs: int = 4  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each);
-    # 4 on 2 cores: decisions last 1-8 s, so with one env per core a core idles while the
-    # other finishes a long one (scripts/bench_brain_env.py measures it)
+    n_envs: int = 4  # parallel envs (1: DummyVecEnv, more: SubprocVecEnv, one process each),
+    # each playing its own rollouts (petcat_brain.async_rollouts); 4 on the 2 cores keeps
+    # both busy while one process finishes its rollout (scripts/bench_brain_env.py)
     personalities: str = "paper,house_cat,kitten"  # each episode's personality is drawn
     # from these (comma-separated bundled names or YAML paths): one brain for all of them
     seed: int = 0  # seed of PPO, the envs (env i: seed + i) and the ICMs
@@ -95,7 +99,11 @@ def parse_args(argv: list[str] | None = None) -> Args:
     given, _ = given_flags(Args, argv, __doc__.split("\n")[0])
     if given.get("smoke"):
         given = {**SMOKE, "run_dir": "runs/brain_smoke", **given, "install": False}
-    return Args(**given)
+    args = Args(**given)
+    if args.eval_episodes < 1:
+        raise SystemExit(f"--eval-episodes {args.eval_episodes}: the trained-vs-random "
+                         "evaluation needs at least 1 episode per policy")
+    return args
 
 
 # --------------------------------------------------------------------------- envs
@@ -110,7 +118,8 @@ def env_config(args: Args) -> BrainEnvConfig:
 def make_vec_env(args: Args):
     config = env_config(args)
     venv = vec_env(lambda rank: BrainEnv(replace(config, icm_seed=args.seed + rank)),
-                   args.n_envs, args.seed, subprocesses=args.n_envs > 1)
+                   args.n_envs, args.seed, subprocesses=args.n_envs > 1,
+                   outer=lambda env, rank: RolloutWorker(env, sampling_seed=args.seed + rank))
     if args.normalize_reward:
         from stable_baselines3.common.vec_env import VecNormalize
 
@@ -247,8 +256,6 @@ def checkpoint_files(run_dir: pathlib.Path, info: dict) -> tuple[pathlib.Path, p
 
 
 def train(args: Args) -> dict:
-    from stable_baselines3 import PPO
-
     torch.set_num_threads(args.torch_threads)
     run_dir = pathlib.Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -260,13 +267,14 @@ def train(args: Args) -> dict:
     info = resume_point(run_dir, args.resume)
     if info is not None:
         model_path, icm_path = checkpoint_files(run_dir, info)
-        model = PPO.load(model_path, env=venv, device="cpu", **ppo_kwargs)
+        model = AsyncRolloutPPO.load(model_path, env=venv, device="cpu", **ppo_kwargs)
         set_icm_states(venv, torch.load(icm_path, weights_only=True))
         set_reward_scale_state(venv, info.get("reward_scale"))
         start, wall_before = int(info["step"]), float(info["wall_s"])
         print(f"resuming {model_path} at step {start} ({wall_before:.0f} s so far)", flush=True)
     else:
-        model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **ppo_kwargs)
+        model = AsyncRolloutPPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0,
+                                **ppo_kwargs)
         start, wall_before = 0, 0.0
     attach_tensorboard(model, tensorboard_dir(run_dir, args.tensorboard_dir))
     (run_dir / "args.json").write_text(json.dumps(asdict(args), indent=2))

@@ -68,16 +68,22 @@ TEACHER_KP = 35.0
 IMU_OFFSET = np.array([-0.01592, -0.06659, -0.00617])
 
 
-def torque_limits(dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def torque_limits(dq: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """(lowest, highest) joint torque the motors can give at joint speeds ``dq``.
 
     A DC motor's torque-speed line: full EFFORT_LIMIT at rest, falling linearly to none at
     VELOCITY_LIMIT in the direction of motion, and full EFFORT_LIMIT when braking against
     it (the form of Isaac Lab's ``DCMotor`` actuator, with saturation torque = peak torque).
+    ``out``: two arrays to write the limits into (the physics does, every physics step).
     """
+    lower, upper = out if out is not None else (np.empty(NUM_JOINTS), np.empty(NUM_JOINTS))
     slope_dq = _TORQUE_PER_SPEED * dq
-    upper = np.minimum(np.maximum(EFFORT_LIMIT - slope_dq, 0.0), EFFORT_LIMIT)
-    lower = -np.minimum(np.maximum(EFFORT_LIMIT + slope_dq, 0.0), EFFORT_LIMIT)
+    np.minimum(np.maximum(np.subtract(EFFORT_LIMIT, slope_dq, out=upper), 0.0, out=upper),
+               EFFORT_LIMIT, out=upper)
+    np.minimum(np.maximum(np.add(EFFORT_LIMIT, slope_dq, out=lower), 0.0, out=lower),
+               EFFORT_LIMIT, out=lower)
+    np.negative(lower, out=lower)
     return lower, upper
 
 

@@ -270,9 +270,14 @@ class PhysicsCore:
             remaining -= chunk
 
     def _limit_torque_to_speed(self) -> None:
+        force_range = self.model.actuator_forcerange
+        if isinstance(self._act, slice):  # a view: the limits are written in place
+            rows = force_range[self._act]
+            robot.torque_limits(self.data.qvel[self._vadr], out=(rows[:, 0], rows[:, 1]))
+            return
         lower, upper = robot.torque_limits(self.data.qvel[self._vadr])
-        self.model.actuator_forcerange[self._act, 0] = lower
-        self.model.actuator_forcerange[self._act, 1] = upper
+        force_range[self._act, 0] = lower
+        force_range[self._act, 1] = upper
 
     def step_control(self, cmd: MotorCommand) -> RobotState:
         """Apply ``cmd`` and advance one control period (5 physics steps)."""

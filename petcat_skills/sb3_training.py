@@ -67,19 +67,23 @@ def attach_tensorboard(model: Any, log_dir: pathlib.Path | None) -> pathlib.Path
 
 
 def vec_env(make_env: Callable[[int], Any], n_envs: int, seed: int, subprocesses: bool,
-            info_keywords: tuple[str, ...] = ()) -> Any:
+            info_keywords: tuple[str, ...] = (),
+            outer: Callable[[Any, int], Any] | None = None) -> Any:
     """``n_envs`` envs ``make_env(rank)``, each in a ``Monitor`` (``info_keywords`` go into
     its episode records) with one torch thread, in a ``SubprocVecEnv`` (one process each) or
-    a ``DummyVecEnv``, seeded with ``seed`` (env i: seed + i). SB3's own ``make_vec_env``
-    builds every env from the same arguments; these envs take their rank."""
+    a ``DummyVecEnv``, seeded with ``seed`` (env i: seed + i). ``outer(monitored, rank)``,
+    when given, wraps each Monitor once more (e.g. ``petcat_brain.async_rollouts``'
+    ``RolloutWorker``). SB3's own ``make_vec_env`` builds every env from the same arguments;
+    these envs take their rank."""
     import torch
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    def factory(rank: int) -> Callable[[], Monitor]:
-        def make() -> Monitor:
+    def factory(rank: int) -> Callable[[], Any]:
+        def make() -> Any:
             torch.set_num_threads(1)
-            return Monitor(make_env(rank), info_keywords=info_keywords)
+            monitored = Monitor(make_env(rank), info_keywords=info_keywords)
+            return monitored if outer is None else outer(monitored, rank)
         return make
 
     makers = [factory(i) for i in range(n_envs)]

@@ -179,8 +179,8 @@ class VelocityEstimator:
         self._pending = True
 
     def _infer(self, window: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            out = self.module(torch.from_numpy(window[None]))
+        with torch.inference_mode():  # forward(): as LoadedPolicy.act
+            out = self.module.forward(torch.from_numpy(window[None]))
         return out[0].numpy().astype(np.float64)
 
 

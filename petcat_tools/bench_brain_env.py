@@ -1,12 +1,15 @@
 """Benchmark the brain's training env (not a test): physics-backed decisions per wall second.
 
-The env as ``train_brain.py`` runs it: ``n_envs`` BrainEnvs (one process each beyond one,
-SB3's SubprocVecEnv) stepped together with uniform-random actions, each decision 1.5-8 s
-of physics, skills and brain (the personality's decision period). Prints a table and
-writes JSON; target: >= 30 decisions/s on the 2-core machine.
+``n_envs`` BrainEnvs (one process each beyond one, SB3's SubprocVecEnv), each decision
+1.5-8 s of physics, skills and brain (the personality's decision period), collected two
+ways: ``async`` as ``train_brain.py`` does (each process plays a whole rollout of
+``rollout`` decisions with a copy of an untrained PPO policy,
+``petcat_brain.async_rollouts``), and ``lockstep`` as SB3's own PPO does (every decision of
+all envs together, uniform-random actions). Prints a table and writes JSON; target: >= 30
+decisions/s on the 2-core machine.
 
-    python scripts/bench_brain_env.py                          # n_envs 1 and 2, 60 s each
-    python scripts/bench_brain_env.py --n-envs 2 --seconds 120 --personalities paper
+    python scripts/bench_brain_env.py                          # n_envs 1, 2, 4; both ways
+    python scripts/bench_brain_env.py --n-envs 2 --collectors async --personalities paper
 
 The machine's load average is recorded next to the numbers (other jobs slow it).
 """
@@ -26,7 +29,9 @@ from petcat_skills.cli import parse_dataclass_args
 
 @dataclass
 class Args:
-    n_envs: str = "1,2"  # comma-separated env counts to measure
+    n_envs: str = "1,2,4"  # comma-separated env counts to measure
+    collectors: str = "async,lockstep"  # how decisions are collected (see above)
+    rollout: int = 64  # async: decisions per env per rollout (train_brain's n_steps)
     seconds: float = 60.0  # wall seconds of stepping per measurement (after one warm-up step)
     personalities: str = "paper,house_cat,kitten"  # drawn per episode, as training does;
     # "" = the env's default (paper) without the option (also runs on older checkouts)
@@ -46,26 +51,30 @@ def make_env(args: Args, rank: int):
     return BrainEnv(config)
 
 
-def measure(args: Args, n_envs: int) -> dict[str, object]:
+def measure(args: Args, n_envs: int, collector: str) -> dict[str, object]:
+    from petcat_brain.async_rollouts import RolloutWorker
     from petcat_skills.sb3_training import vec_env
 
     venv = vec_env(lambda rank: make_env(args, rank), n_envs, args.seed,
-                   subprocesses=n_envs > 1)
+                   subprocesses=n_envs > 1,
+                   outer=lambda env, rank: RolloutWorker(env, sampling_seed=args.seed + rank))
     rng = np.random.default_rng(args.seed)
+    play = _async_rounds(venv, args) if collector == "async" else _lockstep_steps(venv, rng)
     try:
         venv.reset()
-        venv.step(rng.integers(5, size=n_envs))  # warm-up: policies load on first use
+        next(play)  # warm-up: policies load on first use
         decisions, sim_time = 0, 0.0
         cpu0, t0 = os.times(), time.perf_counter()
         while time.perf_counter() - t0 < args.seconds:
-            _, _, _, infos = venv.step(rng.integers(5, size=n_envs))
-            decisions += n_envs
+            infos = next(play)
+            decisions += len(infos)
             sim_time += sum(float(info.get("period", 0.0)) for info in infos)
         wall = time.perf_counter() - t0
         cpu1 = os.times()
     finally:
         venv.close()
-    return {"n_envs": n_envs, "decisions": decisions, "wall_s": round(wall, 2),
+    return {"collector": collector, "n_envs": n_envs, "decisions": decisions,
+            "wall_s": round(wall, 2),
             "decisions_per_s": round(decisions / wall, 2),
             "sim_s_per_wall_s": round(sim_time / wall, 2),
             "mean_decision_sim_s": round(sim_time / max(decisions, 1), 3),
@@ -75,11 +84,31 @@ def measure(args: Args, n_envs: int) -> dict[str, object]:
                                     - (cpu0.children_user + cpu0.children_system), 2)}
 
 
+def _lockstep_steps(venv, rng: np.random.Generator):
+    """Each ``next``: one decision of every env, together (SB3's PPO collection)."""
+    while True:
+        yield venv.step(rng.integers(5, size=venv.num_envs))[3]
+
+
+def _async_rounds(venv, args: Args):
+    """Each ``next``: one rollout of ``args.rollout`` decisions per env, the envs apart."""
+    from stable_baselines3 import PPO
+
+    policy = PPO("MlpPolicy", venv, seed=args.seed, device="cpu").policy
+    spec = {"policy_class": type(policy), "observation_space": venv.observation_space,
+            "action_space": venv.action_space, "policy_kwargs": {}}
+    weights = {k: v.detach().numpy().copy() for k, v in policy.state_dict().items()}
+    while True:
+        parts = venv.env_method("collect", spec, weights, args.rollout)
+        yield [info for part in parts for info in part["infos"]]
+
+
 def format_table(rows: list[dict[str, object]]) -> str:
-    lines = ["| n_envs | decisions/s | sim s per wall s | mean decision (sim s) | decisions |",
-             "|---|---|---|---|---|"]
+    lines = ["| collector | n_envs | decisions/s | sim s per wall s | mean decision (sim s) "
+             "| decisions |", "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['n_envs']} | {r['decisions_per_s']:.1f} | {r['sim_s_per_wall_s']:.1f}"
+        lines.append(f"| {r['collector']} | {r['n_envs']} | {r['decisions_per_s']:.1f} "
+                     f"| {r['sim_s_per_wall_s']:.1f}"
                      f" | {r['mean_decision_sim_s']:.2f} | {r['decisions']} |")
     return "\n".join(lines)
 
@@ -91,7 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass_args(Args, description=__doc__, argv=argv)
     counts = [int(n) for n in args.n_envs.split(",") if n.strip()]
     load_before = os.getloadavg()
-    rows = [measure(args, n) for n in counts]
+    collectors = [c.strip() for c in args.collectors.split(",") if c.strip()]
+    unknown = sorted(set(collectors) - {"async", "lockstep"})
+    if unknown:
+        raise SystemExit(f"--collectors: unknown {', '.join(unknown)}; use async and/or "
+                         "lockstep")
+    rows = [measure(args, n, c) for c in collectors for n in counts]
     table = format_table(rows)
     print(table, flush=True)
     out = pathlib.Path(args.out)
