@@ -148,15 +148,16 @@ class GoalSelector:
                play_target: np.ndarray | None, person: np.ndarray | None = None
                ) -> np.ndarray:
         """Goal for ``mode``; with the attractor off (mode None) any goal kind, at random.
-        With a ``person`` to go to, the vantage and waypoint goals (OBSERVING, EXPLORING)
-        become a spot beside the person."""
+        With a ``person`` to go to, the vantage, waypoint and comfort goals (OBSERVING,
+        EXPLORING, RESTING, GROOMING) become a spot beside the person: a sociable cat
+        settles by its person rather than on its bed."""
         trunk_xy = np.asarray(trunk_xy, dtype=float)[:2]
         if mode is None:
             kind = list(GoalKind)[int(self._rng.integers(len(GoalKind)))]
         else:
             kind = MODE_TABLE[mode].goal
         ball = self.ball_position(play_target)
-        if person is not None and kind in (GoalKind.VANTAGE, GoalKind.WAYPOINT):
+        if person is not None and kind in _GOALS_BY_A_PERSON:
             goal = beside(trunk_xy, np.asarray(person, dtype=float)[:2])
         elif kind is GoalKind.BALL and ball is not None:
             goal = ball
@@ -219,6 +220,10 @@ class GoalSelector:
             outward[axis] = 1.0 if rel[axis] >= 0 else -1.0
             n = 1.0
         return nearest + outward / n * GOAL_CLEARANCE
+
+
+#: The goal kinds a sociable cat replaces with a spot beside a person.
+_GOALS_BY_A_PERSON = (GoalKind.VANTAGE, GoalKind.WAYPOINT, GoalKind.COMFORT)
 
 
 def beside(trunk_xy: np.ndarray, person_xy: np.ndarray,

@@ -59,8 +59,9 @@ class Personality:
     """>= 0; how far a touch (/petcat/touch, intensity 1) moves the mood: sociability and
     comfort up, energy and alertness down, by this times TOUCH_MOOD (0: touches ignored)"""
     approach_person: bool = False
-    """OBSERVING and EXPLORING walk to a person (/petcat/person) while the mood's
-    sociability is above 0, instead of a vantage spot or a waypoint"""
+    """while the mood's sociability is above 0, the goals of OBSERVING and EXPLORING (a
+    vantage spot, a waypoint) and of RESTING and GROOMING (a comfort spot) become a spot
+    beside the person (/petcat/person): it comes over, and naps by its person"""
     walk_to_rest: bool = False
     """RESTING begun away from a comfort spot (bed, couch, sunny patch) first walks there,
     whatever the policy proposes, then rests as usual (the paper blocks walk in RESTING)"""

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from petcat_brain.attractor import Outcome
 from petcat_brain.brain_core import TOUCH_REFRACTORY_S, BrainConfig, BrainCore
 from petcat_brain.decision import PERSON_STANDOFF
 from petcat_brain.mood import TOUCH_MOOD, MoodParams
@@ -78,7 +79,10 @@ def test_the_papers_cat_ignores_touches():
 @pytest.mark.parametrize(("mode", "sociability", "personality", "goes"), [
     (Mode.OBSERVING, 0.5, "house_cat", True),
     (Mode.EXPLORING, 0.5, "house_cat", True),
+    (Mode.RESTING, 0.5, "house_cat", True),  # naps by its person, not on its bed
+    (Mode.GROOMING, 0.5, "house_cat", True),
     (Mode.OBSERVING, -0.5, "house_cat", False),  # not in the mood for company
+    (Mode.RESTING, -0.5, "house_cat", False),
     (Mode.PLAYING, 0.5, "house_cat", False),  # the ball comes first
     (Mode.OBSERVING, 0.5, "paper", False),
 ])
@@ -93,6 +97,17 @@ def test_a_sociable_cat_walks_to_a_person(mode, sociability, personality, goes):
         assert np.linalg.norm(decision.goal[:2]) < np.linalg.norm(person[:2])
     else:
         assert distance > PERSON_STANDOFF + 0.05 or mode is Mode.PLAYING
+
+
+def test_a_sociable_house_cat_walks_to_its_person_to_rest():
+    core = core_of(load_personality("house_cat"), mood_mean=0.5, forced_mode=Mode.EXPLORING)
+    core.set_forced_mode(Mode.RESTING, 1.0)  # RESTING begins: walk_to_rest applies
+    person = np.array([1.5, -1.0, 0.0])
+    decision = core.apply(int(SkillId.LIE_BELLY), inputs_at((0.0, 0.0), person), 2.0)
+    assert decision.skill is SkillId.WALK and decision.outcome is Outcome.TO_REST_SPOT
+    assert np.linalg.norm(decision.goal[:2] - person[:2]) == pytest.approx(PERSON_STANDOFF)
+    arrived = core.apply(int(SkillId.LIE_BELLY), inputs_at(decision.goal[:2], person), 6.0)
+    assert arrived.skill is SkillId.LIE_BELLY
 
 
 def test_without_a_person_the_goals_draw_as_before():

@@ -9,7 +9,8 @@ temperature: 0.8
 decision_period_s: [3.0, 8.0]
 mood: {time_constant: 300.0, stationary_std: 0.35, mean: [-0.4, -0.1, 0.2, -0.2, 0.4, -0.2]}
 # People (/petcat/touch, /petcat/person): petting calms it and makes it sociable, and a
-# sociable house cat walks over to a person instead of a vantage spot or a waypoint.
+# sociable house cat walks over to a person instead of a vantage spot or a waypoint, and
+# rests or grooms beside them instead of on its bed.
 touch_response: 1.0
 approach_person: true
 # Naps where a cat naps: RESTING begun away from the bed, the couch or the sunny patch walks
