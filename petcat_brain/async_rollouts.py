@@ -3,7 +3,7 @@
 SB3's PPO steps all envs together: every decision waits for the slowest env, and a brain
 decision lasts 1.5-8 s of physics depending on the personality, so with two envs on two
 cores one core idles for a good part of every step (``scripts/bench_brain_env.py
---collector lockstep`` measures it). Here each env process holds a copy of the policy with
+--collectors lockstep`` measures it). Here each env process holds a copy of the policy with
 the current weights and plays its ``n_steps`` decisions on its own; the learner waits once
 per rollout, not once per decision, then fills SB3's rollout buffer and updates as SB3 does.
 
@@ -30,6 +30,16 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 def _no_learning(_progress_remaining: float) -> float:
     """The learning-rate schedule of a worker's policy copy (it never trains)."""
     return 0.0
+
+
+def policy_payload(model: PPO) -> tuple[dict, dict]:
+    """What ``RolloutWorker.collect`` needs of ``model``'s policy: how to build a copy, and
+    its current weights (numpy, not tensors: a tensor sent through a pipe goes by shared
+    memory)."""
+    spec = {"policy_class": model.policy_class, "observation_space": model.observation_space,
+            "action_space": model.action_space, "policy_kwargs": model.policy_kwargs}
+    weights = {k: v.detach().numpy().copy() for k, v in model.policy.state_dict().items()}
+    return spec, weights
 
 
 class RolloutWorker(gym.Wrapper):
@@ -124,10 +134,7 @@ class AsyncRolloutPPO(PPO):
         self.policy.set_training_mode(False)
         rollout_buffer.reset()
         callback.on_rollout_start()
-        spec = {"policy_class": self.policy_class, "observation_space": self.observation_space,
-                "action_space": self.action_space, "policy_kwargs": self.policy_kwargs}
-        # numpy, not tensors: a tensor sent through a pipe goes by shared memory
-        weights = {k: v.detach().numpy().copy() for k, v in self.policy.state_dict().items()}
+        spec, weights = policy_payload(self)
         parts = env.env_method("collect", spec, weights, n_rollout_steps)
         stacked = {k: np.stack([p[k] for p in parts], axis=1)
                    for k in ("obs", "actions", "rewards", "episode_starts", "values",

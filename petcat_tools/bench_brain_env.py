@@ -94,10 +94,9 @@ def _async_rounds(venv, args: Args):
     """Each ``next``: one rollout of ``args.rollout`` decisions per env, the envs apart."""
     from stable_baselines3 import PPO
 
-    policy = PPO("MlpPolicy", venv, seed=args.seed, device="cpu").policy
-    spec = {"policy_class": type(policy), "observation_space": venv.observation_space,
-            "action_space": venv.action_space, "policy_kwargs": {}}
-    weights = {k: v.detach().numpy().copy() for k, v in policy.state_dict().items()}
+    from petcat_brain.async_rollouts import policy_payload
+
+    spec, weights = policy_payload(PPO("MlpPolicy", venv, seed=args.seed, device="cpu"))
     while True:
         parts = venv.env_method("collect", spec, weights, args.rollout)
         yield [info for part in parts for info in part["infos"]]

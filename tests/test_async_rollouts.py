@@ -11,7 +11,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from petcat_brain.async_rollouts import AsyncRolloutPPO, RolloutWorker
+from petcat_brain.async_rollouts import AsyncRolloutPPO, RolloutWorker, policy_payload
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_skills.sb3_training import vec_env
 
@@ -61,9 +61,7 @@ def test_episodes_start_after_dones_and_truncation_is_bootstrapped(tmp_path):
     model = AsyncRolloutPPO("MlpPolicy", DummyVecEnv([lambda: worker]), n_steps=N_STEPS,
                             batch_size=8, gamma=GAMMA, seed=0, device="cpu")
     worker.reset(seed=4)
-    spec = {"policy_class": model.policy_class, "observation_space": model.observation_space,
-            "action_space": model.action_space, "policy_kwargs": model.policy_kwargs}
-    weights = {k: v.numpy().copy() for k, v in model.policy.state_dict().items()}
+    spec, weights = policy_payload(model)
     part = worker.collect(spec, weights, N_STEPS)
     assert part["dones"].tolist() == [False] * 4 + [True] + [False] * 3
     assert part["episode_starts"].tolist() == [True] + [False] * 4 + [True] + [False] * 2
