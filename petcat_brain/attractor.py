@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from petcat_msgs_py.types import Mode, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, Mode, SkillId
 
 MODES: tuple[Mode, ...] = tuple(Mode)
 TEMPERATURE = 0.8
@@ -130,7 +130,7 @@ def mode_table_markdown() -> str:
         spec = MODE_TABLE[mode]
 
         def names(status: SkillStatus, mode: Mode = mode) -> str:
-            found = [s.skill_name for s in SkillId if skill_status(mode, s) is status]
+            found = [s.skill_name for s in BRAIN_SKILLS if skill_status(mode, s) is status]
             return ", ".join(found) or "-"
 
         bias = ", ".join(f"{b:+.1f}" for b in spec.mood_bias)
@@ -204,13 +204,14 @@ class ModeAttractor:
     def next_check_time(self) -> float:
         return self._origin + (self._checks_done + 1) * self.check_interval
 
-    def check(self, mood_drive: np.ndarray) -> ModeChange | None:
-        """Run the next scheduled check at ``next_check_time()``; returns the change, if any."""
+    def check(self, mood_drive: np.ndarray, hold: bool = False) -> ModeChange | None:
+        """Run the next scheduled check at ``next_check_time()``; returns the change, if any.
+        ``hold``: the mode may not change at this check (a nap that is not over)."""
         if self.mode is None:
             raise RuntimeError("ModeAttractor.start() must be called first")
         t = self.next_check_time()
         self._checks_done += 1
-        if self.forced is not None or t - self.entered_at < self.min_dwell - _TIME_EPS:
+        if hold or self.forced is not None or t - self.entered_at < self.min_dwell - _TIME_EPS:
             return None
         mode = self._sample(mood_drive, time_in_mode=t - self.entered_at)
         if mode == self.mode:
@@ -267,6 +268,9 @@ class Outcome(str, enum.Enum):
     HARD_BLOCKED = "hard_blocked"  # blocked in the mode, replaced by HOLD
     UNGATED = "ungated"  # attractor disabled: everything passes
     TO_REST_SPOT = "to_rest_spot"  # RESTING begun away from a comfort spot: walk there first
+    TO_FOOD = "to_food"  # hungry: walking to the food bowl, whatever the mode
+    EATING = "eating"  # at the bowl, eating until the meal is over
+    AFTER_MEAL = "after_meal"  # grooming after a meal
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """What a brain env episode looked like, from the robot's state (no skill labels).
 
 Sampled with the reward streams (10 Hz of sim time): the posture from the trunk
-(``petcat_brain.posture``: lying, crouched, standing, active, fallen), whether the trunk is
+and the legs (``petcat_brain.posture``: lying, sitting, crouched, standing, grooming,
+eating, active, fallen), whether the trunk is
 in a comfort spot, how near the ball is and whether a paw touches it; per decision, whether
 the walk goal was reached and the mode. ``summary()`` gives the episode's metrics, the same
 for every policy, so a trained brain and a random one can be compared on what they do.
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from petcat_brain import posture
+from petcat_brain.decision import in_nap_spot
 from petcat_brain.geometry import distance_to_footprint
 from petcat_sim.scene import BALL_RADIUS
 
@@ -26,8 +28,9 @@ PAW_TOUCH = 0.04
 #: A walk goal counts as reached when the trunk ends its decision this close (m) to it.
 GOAL_REACHED = 0.35
 
-METRICS = ("lying_pct", "crouched_pct", "standing_pct", "active_pct", "fallen_pct",
-           "comfort_spot_pct", "near_ball_pct", "ball_touch_pct", "ball_moved_m",
+METRICS = (*(f"{c}_pct" for c in posture.CATEGORIES),
+           "comfort_spot_pct", "lying_in_nap_spot_pct", "near_ball_pct", "ball_touch_pct",
+           "ball_moved_m", "ball_pushed_m",
            "walk_goals_reached_pct", "mode_switches_per_min", "skill_switches_per_min")
 
 
@@ -36,10 +39,18 @@ class BehaviourTracker:
     """One episode's samples; ``soft`` are the comfort footprints of the room."""
 
     soft: list = field(default_factory=list)
+    nap_spots: list = field(default_factory=list)
+    """footprints of the comfort spots a cat naps in (``decision.nap_footprints``)"""
+    bowl: np.ndarray | None = None
+    """the food bowl's xy (eating is counted there only), None without one"""
     times: list[float] = field(default_factory=list)
     height: list[float] = field(default_factory=list)
     speed: list[float] = field(default_factory=list)
     gravity_z: list[float] = field(default_factory=list)
+    gravity_x: list[float] = field(default_factory=list)
+    joints: list[np.ndarray] = field(default_factory=list)
+    xy: list[np.ndarray] = field(default_factory=list)
+    ball_xy: list[np.ndarray] = field(default_factory=list)
     in_comfort: list[bool] = field(default_factory=list)
     near_ball: list[bool] = field(default_factory=list)
     touching: list[bool] = field(default_factory=list)
@@ -52,14 +63,20 @@ class BehaviourTracker:
     _last_mode: str | None = None
 
     def sample(self, t: float, position: np.ndarray, planar_speed: float, gravity_z: float,
-               ball: np.ndarray | None, paws: np.ndarray) -> None:
+               ball: np.ndarray | None, paws: np.ndarray, gravity_x: float = 0.0,
+               joints: np.ndarray | None = None) -> None:
         self.times.append(t)
         self.height.append(float(position[2]))
         self.speed.append(planar_speed)
         self.gravity_z.append(gravity_z)
         xy = position[:2]
+        self.gravity_x.append(gravity_x)
+        self.xy.append(np.array(xy, dtype=float))
+        if joints is not None:
+            self.joints.append(np.array(joints, dtype=float))
         self.in_comfort.append(any(distance_to_footprint(xy, f) <= COMFORT_SPOT_DISTANCE
                                    for f in self.soft))
+        self.ball_xy.append(np.full(2, np.nan) if ball is None else np.array(ball[:2], float))
         if ball is None:
             self.near_ball.append(False)
             self.touching.append(False)
@@ -89,21 +106,35 @@ class BehaviourTracker:
         minutes = (t[-1] - t[0]) / 60.0 if len(t) > 1 else float("nan")
         out: dict[str, float | None] = {}
         if len(t):
-            cats = posture.classify(np.asarray(self.height), np.asarray(self.speed),
-                                    np.asarray(self.gravity_z))
-            for c in ("lying", "crouched", "standing", "active", "fallen"):
+            legs = len(self.joints) == len(t)
+            cats = posture.classify(
+                np.asarray(self.height), np.asarray(self.speed), np.asarray(self.gravity_z),
+                gravity_x=np.asarray(self.gravity_x) if legs else None,
+                joints=np.asarray(self.joints) if legs else None,
+                xy=np.asarray(self.xy), bowl_xy=self.bowl)
+            for c in posture.CATEGORIES:
                 out[f"{c}_pct"] = 100.0 * float(np.mean(cats == c))
         else:
-            out.update({f"{c}_pct": None for c in ("lying", "crouched", "standing",
-                                                      "active", "fallen")})
+            out.update({f"{c}_pct": None for c in posture.CATEGORIES})
 
         def pct(flags: list[bool]) -> float:
             return 100.0 * float(np.mean(flags)) if flags else None
 
         out["comfort_spot_pct"] = pct(self.in_comfort)
+        if len(t):
+            lying = cats == "lying"
+            spot = np.array([in_nap_spot(xy, self.nap_spots) for xy in self.xy])
+            out["lying_in_nap_spot_pct"] = (100.0 * float(np.mean(spot[lying]))
+                                            if lying.any() else None)
+        else:
+            out["lying_in_nap_spot_pct"] = None
         out["near_ball_pct"] = pct(self.near_ball)
         out["ball_touch_pct"] = pct(self.touching)
         out["ball_moved_m"] = self.ball_path_m
+        seen = [i for i, b in enumerate(self.ball_xy) if np.isfinite(b).all()]
+        out["ball_pushed_m"] = posture.ball_pushed_m(
+            np.asarray([self.ball_xy[i] for i in seen]).reshape(-1, 2),
+            np.asarray([self.xy[i] for i in seen]).reshape(-1, 2))
         out["walk_goals_reached_pct"] = (100.0 * self.walk_goals_reached / self.walk_goals
                                          if self.walk_goals else None)  # (JSON: no NaN)
         out["mode_switches_per_min"] = self.mode_switches / minutes

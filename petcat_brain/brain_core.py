@@ -32,13 +32,15 @@ from petcat_brain.attractor import (
     SkillStatus,
     skill_status,
 )
-from petcat_brain.decision import DecisionPeriodSampler, GoalSelector
+from petcat_brain.decision import NAP_SPOT_DISTANCE, DecisionPeriodSampler, GoalSelector
+from petcat_brain.drives import Drives
+from petcat_brain.geometry import distance_to_footprint
 from petcat_brain.installed import mask_uninstalled
 from petcat_brain.mood import TOUCH_MOOD, MoodProcess, RewardWeights
 from petcat_brain.observation import ObservationInputs, build_brain_observation
 from petcat_brain.personality import Personality
 from petcat_msgs_py.entities import Entity
-from petcat_msgs_py.types import Mode, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, Mode, SkillId
 from petcat_runtime import manifest
 
 log = logging.getLogger(__name__)
@@ -53,6 +55,18 @@ TOUCH_REFRACTORY_S = 1.0
 SOCIABILITY = 2
 #: A walk to the rest spot (``Personality.walk_to_rest``) has arrived this close (m).
 REST_SPOT_REACHED = 0.35
+#: A nap (``DriveParams.nap_fatigue``) lies down whichever of these the brain chose.
+NAP_LIES_DOWN = frozenset({SkillId.STAY, SkillId.CROUCH, SkillId.LIE_BELLY})
+#: A walk decided this close (m) to its goal has arrived: a posture may replace it.
+ARRIVED = 0.35
+#: A walk to the rest spot gives up after this long (s) and rests where it is.
+REST_WALK_TIMEOUT_S = 60.0
+#: The trunk within this of the food bowl (m) is at the bowl: it may eat there, and only there.
+AT_BOWL = 0.45
+#: A hungry cat that has not reached its bowl after this long (s) gives up for now ...
+FOOD_WALK_TIMEOUT_S = 120.0
+#: ... and is this hungry afterwards (it tries again later).
+HUNGER_AFTER_GIVING_UP = 0.5
 
 
 # --------------------------------------------------------------------------- policies
@@ -75,7 +89,7 @@ class RandomPolicy:
         self._rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
     def act(self, obs: np.ndarray) -> int:
-        return int(self._rng.integers(len(SkillId)))
+        return int(self._rng.integers(len(BRAIN_SKILLS)))
 
 
 class SB3Policy:
@@ -198,7 +212,9 @@ class BrainCore:
     def reset(self, seed: int | None = None) -> None:
         """Fresh random streams (one per component, so ablations keep the others' draws)."""
         seed = self.config.seed if seed is None else seed
-        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
+        # (spawned child i is the same whatever the count: the drives' stream, added last,
+        # leaves the paper's five draws as they were)
+        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(7)]
         cfg = self.config
         p = cfg.personality
         self.mood = MoodProcess(p.mood, rng=streams[0], enabled=cfg.mood_enabled)
@@ -222,6 +238,16 @@ class BrainCore:
         self._last_touch = -math.inf
         self.to_rest_spot = False
         """RESTING has begun and the cat is still on its way to a comfort spot"""
+        self._rest_walk_since: float | None = None
+        self.napping = False
+        """this RESTING visit is a nap (``DriveParams.nap_fatigue``): lying, no postures"""
+        self.drives = Drives(p.drives, streams[6])
+        self.meal: str | None = None
+        """None, "to_food" (walking to the bowl) or "eating" (at it)"""
+        self._meal_since = 0.0
+        self._meal_goal: np.ndarray | None = None
+        self._groom_until = -math.inf
+        self._drives_time: float | None = None
 
     # ------------------------------------------------------------------ time
     @property
@@ -249,6 +275,7 @@ class BrainCore:
         changes = [self.attractor.start(now, self.mood.mode_drive(), initial)]
         if self._forced is not None:
             self.attractor.force(self._forced, now)
+        self._new_visit(self.attractor.mode)
         return changes
 
     def advance(self, now: float) -> list[ModeChange]:
@@ -266,14 +293,30 @@ class BrainCore:
             while self.attractor.next_check_time() <= now:
                 t = self.attractor.next_check_time()
                 self.mood.step(t - self._time)
+                self._step_drives(t)
                 self._time = t
-                change = self.attractor.check(self.mood.mode_drive())
+                change = self.attractor.check(self.mood.mode_drive(), hold=self.nap_holds())
                 if change is not None:
                     changes.append(change)
                     self._new_visit(change.mode)
         self.mood.step(now - self._time)
+        self._step_drives(now)
         self._time = now
         return changes
+
+    def nap_holds(self) -> bool:
+        """A nap keeps RESTING until the cat is rested (``DriveParams.wake_fatigue``)."""
+        return (self.napping and self.mode is Mode.RESTING
+                and self.drives.fatigue > self.drives.params.wake_fatigue)
+
+    def _step_drives(self, t: float) -> None:
+        """Drives to ``t`` with the skill last dispatched, then their pull on the mood."""
+        if not self.drives.params.enabled:
+            return
+        if self._drives_time is not None:
+            self.drives.step(t - self._drives_time, self.running)
+        self._drives_time = t
+        self.mood.offset = self.drives.mood_offset()
 
     def rebase(self, now: float) -> None:
         """Declare that ``now`` is the instant last advanced to: no time passes for the mood
@@ -326,13 +369,21 @@ class BrainCore:
         usable = mask_uninstalled(chosen, self.installed)
         gated: GateResult = self.gate.apply(self.mode, usable)
         goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target,
-                                 person=self.person_to_approach(inputs.person))
+                                 person=self.person_to_approach(inputs.person),
+                                 nap=self.napping)
         skill, outcome = gated.skill, gated.outcome
-        if self._walking_to_rest(inputs.base.position[:2], goal):
+        trunk_xy = inputs.base.position[:2]
+        drive = self._drive_decision(trunk_xy, float(now))
+        if drive is not None:
+            skill, outcome, goal = drive
+        elif self._walking_to_rest(trunk_xy, goal, float(now)):
             skill, outcome = SkillId.WALK, Outcome.TO_REST_SPOT
-        elif skill is SkillId.HOLD:
-            # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
-            skill = self.stop_blocked() or SkillId.HOLD
+        else:
+            if skill is SkillId.HOLD:
+                # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
+                skill = self.stop_blocked() or SkillId.HOLD
+            skill = self.posture_of(skill, arrived=bool(
+                np.hypot(*(np.asarray(trunk_xy, dtype=float)[:2] - goal[:2])) <= ARRIVED))
         if skill is not SkillId.HOLD:
             self.running = skill
         mode_name = self.mode.value if self.mode is not None else "none"
@@ -341,9 +392,62 @@ class BrainCore:
                         skill=skill, outcome=outcome, goal=goal,
                         observation=observation, not_installed=usable != chosen)
 
+    def posture_of(self, skill: SkillId, arrived: bool = False) -> SkillId:
+        """The personality's cat posture for ``skill`` in the current mode (sit for stay,
+        say: ``Personality.postures``), else ``skill``. A walk is replaced only when the
+        cat has ``arrived`` at its goal (it settles there instead of standing about)."""
+        if self.mode is None or (skill is SkillId.WALK and not arrived):
+            return skill
+        if self.napping and self.drives.params.fatigue_awake_s > 0.0:
+            return SkillId.LIE_BELLY if skill in NAP_LIES_DOWN else skill
+        return self.config.personality.posture_map.get((self.mode, skill), skill)
+
+    def _drive_decision(self, trunk_xy: np.ndarray, now: float
+                        ) -> tuple[SkillId, Outcome, np.ndarray] | None:
+        """What hunger and a meal make the cat do now, whatever its mode: walk to the food
+        bowl, eat there (only there), groom afterwards. None: the brain decides."""
+        drives, goals = self.drives, self.goals
+        bowl = goals.food_bowl()
+        if bowl is None or SkillId.WALK not in self.installed:
+            return None
+        at_bowl = bool(np.hypot(*(np.asarray(trunk_xy, dtype=float)[:2] - bowl)) <= AT_BOWL)
+        if self.meal is None and drives.hungry:
+            self.meal, self._meal_since = "to_food", now
+            self._meal_goal = goals.bowl_spot(trunk_xy)
+        if self.meal == "to_food":
+            if at_bowl:
+                self.meal, self._meal_since = "eating", now
+            elif now - self._meal_since > FOOD_WALK_TIMEOUT_S:
+                log.info("the food bowl was not reached in %.0f s; trying again later",
+                         FOOD_WALK_TIMEOUT_S)
+                self.meal, drives.hunger = None, HUNGER_AFTER_GIVING_UP
+            else:
+                return SkillId.WALK, Outcome.TO_FOOD, self._meal_goal
+        here = np.array([*np.asarray(trunk_xy, dtype=float)[:2], 0.0])
+        if self.meal == "eating":
+            if not at_bowl:  # knocked away (a fall): back to the bowl
+                self.meal, self._meal_since = "to_food", now
+                return SkillId.WALK, Outcome.TO_FOOD, self._meal_goal
+            if now - self._meal_since < drives.params.meal_s:
+                return SkillId.EAT, Outcome.EATING, here
+            drives.fed()
+            self.meal = None
+            self._groom_until = now + drives.params.groom_after_meal_s
+        if now < self._groom_until:
+            return SkillId.GROOM, Outcome.AFTER_MEAL, here
+        return None
+
     def _new_visit(self, mode: Mode) -> None:
         self.goals.new_visit()
-        self.to_rest_spot = mode is Mode.RESTING and self.config.personality.walk_to_rest
+        drives = self.drives
+        # With fatigue, only a tired cat naps: a RESTING visit begun at nap_fatigue or more
+        # walks to a comfort spot and lies down; a rested cat loafs where it is, in the
+        # personality's postures.
+        self.napping = mode is Mode.RESTING and (
+            drives.params.fatigue_awake_s <= 0.0
+            or drives.fatigue >= drives.params.nap_fatigue)
+        self.to_rest_spot = self.napping and self.config.personality.walk_to_rest
+        self._rest_walk_since = None
 
     def touch(self, intensity: float, now: float) -> bool:
         """A touch of ``intensity`` in [0, 1] at ``now``: the mood moves by the
@@ -364,13 +468,28 @@ class BrainCore:
             return None
         return person if self.mood.values[SOCIABILITY] > 0.0 else None
 
-    def _walking_to_rest(self, trunk_xy: np.ndarray, goal: np.ndarray) -> bool:
-        """Whether this RESTING decision still walks to the comfort spot ``goal``."""
-        if self.to_rest_spot and (self.mode is not Mode.RESTING
-                                  or SkillId.WALK not in self.installed or np.hypot(
-                *(np.asarray(trunk_xy)[:2] - goal[:2])) <= REST_SPOT_REACHED):
-            self.to_rest_spot = False  # arrived (or the mode moved on): rest as usual
+    def _walking_to_rest(self, trunk_xy: np.ndarray, goal: np.ndarray, now: float) -> bool:
+        """Whether this RESTING decision still walks to the comfort spot ``goal``: not once
+        it has arrived, the mode moved on, or REST_WALK_TIMEOUT_S passed (a spot it cannot
+        reach: it rests where it is)."""
+        if not self.to_rest_spot:
+            return False
+        if self._rest_walk_since is None:
+            self._rest_walk_since = now
+        if (self.mode is not Mode.RESTING or SkillId.WALK not in self.installed
+                or self._arrived_to_rest(np.asarray(trunk_xy, dtype=float)[:2], goal[:2])
+                or now - self._rest_walk_since > REST_WALK_TIMEOUT_S):
+            self.to_rest_spot = False  # rest as usual
         return self.to_rest_spot
+
+    def _arrived_to_rest(self, trunk_xy: np.ndarray, goal_xy: np.ndarray) -> bool:
+        """In the comfort spot (bed, couch, sunny patch) the goal is in (the edge of the cat
+        bed is as good as its middle); near the goal when it is in none (a person's side)."""
+        spots = [f for f in self.goals.nap_spots
+                 if distance_to_footprint(goal_xy, f) <= NAP_SPOT_DISTANCE]
+        if spots:
+            return any(distance_to_footprint(trunk_xy, f) <= NAP_SPOT_DISTANCE for f in spots)
+        return bool(np.hypot(*(trunk_xy - goal_xy)) <= REST_SPOT_REACHED)
 
     def stop_blocked(self) -> SkillId | None:
         """STAY when the current mode hard-blocks the running skill (the mode changed while
@@ -379,11 +498,11 @@ class BrainCore:
         to the rest spot is not stopped."""
         if self.mode is None or skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
             return None
-        if self.to_rest_spot and self.running is SkillId.WALK:
+        if (self.to_rest_spot or self.meal == "to_food") and self.running is SkillId.WALK:
             return None
-        self.running = SkillId.STAY
+        self.running = self.posture_of(SkillId.STAY)
         self.blocked_holds_replaced += 1
-        return SkillId.STAY
+        return self.running
 
     def decide(self, inputs: ObservationInputs, now: float) -> Decision:
         obs = self.observe(inputs, now)

@@ -35,6 +35,9 @@ STALK_STEP = 0.5
 STALK_STANDOFF = 0.6
 #: A cat that goes to a person settles this far from them (m).
 PERSON_STANDOFF = 0.5
+#: A cat eating stands with its trunk centre this far from the bowl (m): the lowered head
+#: is then over it.
+EAT_STANDOFF = 0.3
 _WAYPOINT_TRIES = 64
 
 
@@ -96,6 +99,23 @@ def soft_footprints(entities: Iterable[Entity]) -> list[Footprint]:
     return [footprint_of(e) for e in entities if e.has_tag("soft")]
 
 
+#: Where a cat naps: the soft things (bed, couch) and the warm one (the sunny patch).
+NAP_TAGS = ("soft", "warm")
+#: The trunk within this (m) of a nap spot's footprint is in it: on the bed or the sunny
+#: patch, or lying by the couch, whose approach point is GOAL_CLEARANCE (0.45 m) out (and
+#: walk stops within its 0.08 m goal tolerance of that).
+NAP_SPOT_DISTANCE = 0.6
+
+
+def nap_footprints(entities: Iterable[Entity]) -> list[Footprint]:
+    """Footprints of the comfort spots a cat naps in (``NAP_TAGS``)."""
+    return [footprint_of(e) for e in entities if any(e.has_tag(t) for t in NAP_TAGS)]
+
+
+def in_nap_spot(xy: np.ndarray, spots: list[Footprint]) -> bool:
+    return any(distance_to_footprint(xy, f) <= NAP_SPOT_DISTANCE for f in spots)
+
+
 def room_half_extent(entities: Iterable[Entity]) -> float:
     """Half-size of the square room, from the wall entities (inner faces)."""
     walls = [e for e in entities if e.has_tag("obstacle") and e.name.startswith("wall")]
@@ -126,6 +146,8 @@ class GoalSelector:
     def set_entities(self, entities: Iterable[Entity]) -> None:
         self.entities = tuple(entities)
         self.room_half = room_half_extent(self.entities)
+        self.nap_spots = nap_footprints(self.entities)
+        """footprints of the comfort spots a cat naps in (bed, couch, sunny patch)"""
         self._obstacles = [footprint_of(e) for e in self.entities
                            if (e.has_tag("obstacle") or e.has_tag("elevated"))
                            and not e.name.startswith("wall")]
@@ -145,12 +167,13 @@ class GoalSelector:
         return None
 
     def select(self, mode: Mode | None, trunk_xy: np.ndarray,
-               play_target: np.ndarray | None, person: np.ndarray | None = None
-               ) -> np.ndarray:
+               play_target: np.ndarray | None, person: np.ndarray | None = None,
+               nap: bool = False) -> np.ndarray:
         """Goal for ``mode``; with the attractor off (mode None) any goal kind, at random.
         With a ``person`` to go to, the vantage, waypoint and comfort goals (OBSERVING,
         EXPLORING, RESTING, GROOMING) become a spot beside the person: a sociable cat
-        settles by its person rather than on its bed."""
+        settles by its person rather than on its bed. A ``nap`` picks its comfort spot
+        among the sunny patch too (``NAP_TAGS``)."""
         trunk_xy = np.asarray(trunk_xy, dtype=float)[:2]
         if mode is None:
             kind = list(GoalKind)[int(self._rng.integers(len(GoalKind)))]
@@ -164,7 +187,9 @@ class GoalSelector:
         elif kind is GoalKind.STALK and ball is not None:
             goal = stalk_step(trunk_xy, ball)
         elif kind is GoalKind.COMFORT:
-            goal = self._spot(trunk_xy, [e for e in self.entities if e.has_tag("soft")])
+            tags = NAP_TAGS if nap else ("soft",)
+            goal = self._spot(trunk_xy, [e for e in self.entities
+                                         if any(e.has_tag(t) for t in tags)])
         elif kind is GoalKind.VANTAGE:
             spots = [e for e in self.entities if e.has_tag("warm") or e.has_tag("elevated")]
             goal = self._spot(trunk_xy, spots)
@@ -202,6 +227,21 @@ class GoalSelector:
                 pick = spots[int(self._rng.choice(len(spots), p=p / p.sum()))]
                 self._visit_spot = self.approach_point(trunk_xy, pick)
         return self._visit_spot
+
+    def food_bowl(self) -> np.ndarray | None:
+        """The food bowl's xy (the first ``food``-tagged entity), None when there is none."""
+        for e in self.entities:
+            if e.has_tag("food"):
+                return np.asarray(e.center[:2], dtype=float)
+        return None
+
+    def bowl_spot(self, trunk_xy: np.ndarray) -> np.ndarray | None:
+        """Where the trunk stands to eat: ``EAT_STANDOFF`` from the bowl on the cat's side,
+        so the lowered head is over it. None without a bowl."""
+        bowl = self.food_bowl()
+        if bowl is None:
+            return None
+        return np.array([*self.clamp_to_room(beside(trunk_xy, bowl, EAT_STANDOFF)), 0.0])
 
     def approach_point(self, trunk_xy: np.ndarray, entity: Entity) -> np.ndarray:
         """Where to stand to use ``entity``: on it if it is low and walkable (bed, sunny

@@ -63,7 +63,7 @@ from petcat_brain.observation import OBS_DIM
 from petcat_brain.personality import Personality, load_personality
 from petcat_brain.runner import WAIT_GET_UP, BrainRunner
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import Mode, RobotState, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, Mode, RobotState, SkillId, as_brain_skill
 from petcat_runtime import manifest
 from petcat_sim.ball import BallRoller, BallRolls
 from petcat_sim.env_render import RENDER_MODES, EnvRenderer
@@ -193,7 +193,7 @@ class BrainEnv(gym.Env):
         low[8:10], high[8:10] = -1.0, 1.0  # cos, sin yaw
         low[11], low[12], high[12] = 0.0, 0.0, 1.0  # speed >= 0, time in skill in [0, 1]
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(len(SkillId))
+        self.action_space = gym.spaces.Discrete(len(BRAIN_SKILLS))
 
         self.skills = cfg.skills if cfg.skills is not None else installed_skills(cfg.models_dir)
         self.physics = PhysicsCore(cfg.scene, seed=cfg.icm_seed)
@@ -251,7 +251,9 @@ class BrainEnv(gym.Env):
         self._reset_done = True
         self.runner = BrainRunner(self.core, _ExecutorSink(self), _log)
         self.log = RolloutLog()
-        self.behaviour = BehaviourTracker(soft=self._soft) if cfg.record_behaviour else None
+        self.behaviour = (BehaviourTracker(soft=self._soft, bowl=self.core.goals.food_bowl(),
+                                           nap_spots=self.core.goals.nap_spots)
+                          if cfg.record_behaviour else None)
         self._ticks = 0
         self._decisions = 0
         self._start_time = self.physics.time
@@ -293,7 +295,7 @@ class BrainEnv(gym.Env):
                 self.state.base.position)
         obs = self._observe()
         comfort, play, hold = terms.means()
-        curiosity = self._curiosity(obs_before, int(decision.skill), obs)
+        curiosity = self._curiosity(obs_before, int(as_brain_skill(decision.skill)), obs)
         reward = rewards.composite_reward(
             weights, rewards.RewardTerms(curiosity=curiosity, comfort=comfort, play=play,
                                          hold=hold))
@@ -391,7 +393,8 @@ class BrainEnv(gym.Env):
         if self.behaviour is not None:
             v = state.base.linear_velocity
             self.behaviour.sample(self.physics.time, state.base.position, float(np.hypot(
-                v[0], v[1])), float(state.projected_gravity[2]), ball, paws)
+                v[0], v[1])), float(state.projected_gravity[2]), ball, paws,
+                gravity_x=float(state.projected_gravity[0]), joints=state.joints.position)
         return comfort, play, hold
 
     def _robot_xy(self) -> np.ndarray:

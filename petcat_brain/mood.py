@@ -104,6 +104,8 @@ class MoodProcess:
         self._tau, self._std, self._mean = self.params.vectors()
         self._rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.enabled = enabled
+        self.offset = np.zeros(MOOD_DIM)
+        """added to the latent in the read-out (the drives', ``petcat_brain.drives``)"""
         self.reset()
 
     def reset(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
@@ -145,8 +147,10 @@ class MoodProcess:
 
     @property
     def values(self) -> np.ndarray:
-        """The mood m in [-1, 1]^6."""
-        return np.clip(self._x, -1.0, 1.0)
+        """The mood m in [-1, 1]^6 (the latent plus the drives' offset; zero when held)."""
+        if not self.enabled:
+            return np.clip(self._x, -1.0, 1.0)
+        return np.clip(self._x + self.offset, -1.0, 1.0)
 
     @property
     def mood(self) -> Mood:

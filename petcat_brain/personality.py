@@ -24,6 +24,7 @@ raises ``PersonalityError`` naming the file, the key and what is valid.
 
 from __future__ import annotations
 
+import functools
 import pathlib
 from dataclasses import dataclass, field, fields
 
@@ -32,7 +33,9 @@ import yaml
 
 from petcat_brain.attractor import MIN_DWELL_S, TEMPERATURE
 from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
+from petcat_brain.drives import DriveParams
 from petcat_brain.mood import MOOD_DIM, MoodParams
+from petcat_msgs_py.types import Mode, SkillId
 
 BUNDLED_DIR = pathlib.Path(__file__).resolve().parent / "personalities"
 DEFAULT = "paper"
@@ -65,11 +68,32 @@ class Personality:
     walk_to_rest: bool = False
     """RESTING begun away from a comfort spot (bed, couch, sunny patch) first walks there,
     whatever the policy proposes, then rests as usual (the paper blocks walk in RESTING)"""
+    postures: tuple[tuple[str, str, str], ...] = ()
+    """(mode, brain skill, posture): in that mode a dispatch of that skill becomes the
+    posture, e.g. (RESTING, stay, sit); for ``walk``, only a walk to a goal the cat has
+    already reached (it settles there rather than standing about). Empty: as the brain
+    chose (the paper's cat never sits or grooms)"""
+    drives: DriveParams = field(default_factory=DriveParams)
+    """fatigue, hunger and grooming after meals (``petcat_brain.drives``); off by default"""
+
+    @functools.cached_property
+    def posture_map(self) -> dict[tuple[Mode, SkillId], SkillId]:
+        return {(Mode(m), SkillId[s.upper()]): SkillId[t.upper()] for m, s, t in self.postures}
 
 
 BOUNDS = {"mode_persistence": (0.0, 20.0), "min_dwell_s": (0.0, 3600.0),
           "temperature": (0.05, 10.0), "touch_response": (0.0, 5.0)}
 MOOD_KEYS = {"time_constant", "stationary_std", "mean"}
+#: Brain skills a posture may replace (walk only once its goal is reached, so the cat still
+#: goes where the brain sends it), and the skills that may replace them (eat happens at the
+#: bowl only).
+POSTURE_SOURCES = ("walk", "crouch", "lie_belly", "stay")
+POSTURE_TARGETS = ("crouch", "lie_belly", "stay", "sit", "groom")
+DRIVE_BOUNDS = {"hungry_after_s": (0.0, 86400.0), "meal_s": (1.0, 3600.0),
+                "groom_after_meal_s": (0.0, 3600.0), "fatigue_awake_s": (0.0, 86400.0),
+                "fatigue_rest_s": (1.0, 86400.0), "fatigue_mood": (0.0, 2.0),
+                "hunger_mood": (0.0, 2.0), "nap_fatigue": (0.0, 1.0),
+                "wake_fatigue": (0.0, 1.0)}
 
 
 def bundled() -> list[str]:
@@ -119,6 +143,56 @@ def _mood(where: str, raw: object) -> MoodParams:
     return params
 
 
+def _postures(where: str, raw: object) -> tuple[tuple[str, str, str], ...]:
+    modes = [m.value for m in Mode]
+    if not isinstance(raw, dict):
+        raise PersonalityError(f"{where}: postures must map a mode to {{skill: posture}}, e.g. "
+                               "{RESTING: {stay: sit}}")
+    out = []
+    for mode, table in raw.items():
+        if mode not in modes:
+            raise PersonalityError(f"{where}: postures: unknown mode {mode!r}; valid: {modes}")
+        if not isinstance(table, dict):
+            raise PersonalityError(f"{where}: postures.{mode} must map a skill to a posture")
+        for skill, posture in table.items():
+            if skill not in POSTURE_SOURCES:
+                raise PersonalityError(f"{where}: postures.{mode}: {skill!r} cannot be "
+                                       f"replaced; valid: {list(POSTURE_SOURCES)}")
+            if posture not in POSTURE_TARGETS:
+                raise PersonalityError(f"{where}: postures.{mode}.{skill} = {posture!r}; "
+                                       f"valid: {list(POSTURE_TARGETS)}")
+            out.append((mode, skill, posture))
+    return tuple(out)
+
+
+def _drives(where: str, raw: object) -> DriveParams:
+    if not isinstance(raw, dict):
+        raise PersonalityError(f"{where}: drives must be a mapping with keys "
+                               f"{sorted([*DRIVE_BOUNDS, 'initial_hunger'])}")
+    unknown = sorted(set(raw) - set(DRIVE_BOUNDS) - {"initial_hunger"})
+    if unknown:
+        raise PersonalityError(f"{where}: unknown drives key(s) {unknown}; valid: "
+                               f"{sorted([*DRIVE_BOUNDS, 'initial_hunger'])}")
+    values: dict[str, object] = {}
+    for key, (low, high) in DRIVE_BOUNDS.items():
+        if key in raw:
+            value = _number(where, f"drives.{key}", raw[key])
+            if not low <= value <= high:
+                raise PersonalityError(f"{where}: drives.{key} = {value:g} is outside "
+                                       f"[{low:g}, {high:g}]")
+            values[key] = value
+    if "initial_hunger" in raw:
+        pair = raw["initial_hunger"]
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise PersonalityError(f"{where}: drives.initial_hunger must be [low, high]")
+        low, high = (_number(where, "drives.initial_hunger", v) for v in pair)
+        if not 0.0 <= low <= high <= 1.0:
+            raise PersonalityError(f"{where}: drives.initial_hunger = [{low:g}, {high:g}] "
+                                   "needs 0 <= low <= high <= 1")
+        values["initial_hunger"] = (low, high)
+    return DriveParams(**values)
+
+
 def parse_personality(raw: object, where: str) -> Personality:
     """A ``Personality`` from a parsed YAML mapping (``where`` names it in errors)."""
     if not isinstance(raw, dict):
@@ -149,6 +223,10 @@ def parse_personality(raw: object, where: str) -> Personality:
         values["decision_period_s"] = (low, high)
     if "mood" in raw:
         values["mood"] = _mood(where, raw["mood"])
+    if "postures" in raw:
+        values["postures"] = _postures(where, raw["postures"])
+    if "drives" in raw:
+        values["drives"] = _drives(where, raw["drives"])
     for key in ("approach_person", "walk_to_rest"):
         if key in raw:
             if not isinstance(raw[key], bool):

@@ -19,7 +19,7 @@ from torch import nn
 from petcat_brain.geometry import Footprint, distance_to_footprint
 from petcat_brain.mood import RewardWeights
 from petcat_brain.observation import OBS_DIM
-from petcat_msgs_py.types import SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS
 
 COMFORT_SIGMA = 1.0
 PLAY_RADIUS = 1.5
@@ -31,7 +31,7 @@ MOVING_TARGET_SPEED = 0.05
 #: Ball speeds above this are clipped in r_play (a kicked ball is no better than a nudged one).
 MAX_PLAY_SPEED = 2.0
 ICM_ETA = 0.5
-NUM_SKILLS = len(SkillId)
+NUM_SKILLS = len(BRAIN_SKILLS)
 
 
 # --------------------------------------------------------------------------- terms

@@ -68,4 +68,4 @@ CONTRACT: tuple[Topic, ...] = (
 BY_NAME: dict[str, Topic] = {t.name: t for t in CONTRACT}
 
 # Entity tags the sim publishes on /petcat/entities (marker namespace = tag).
-ENTITY_TAGS: tuple[str, ...] = ("soft", "elevated", "warm", "play", "obstacle")
+ENTITY_TAGS: tuple[str, ...] = ("soft", "elevated", "warm", "play", "obstacle", "food")

@@ -22,13 +22,19 @@ from petcat_msgs_py.errors import (
 
 
 class SkillId(enum.IntEnum):
-    """Brain action space, Discrete(5). ``get_up`` is not selectable (see ACTIVE_SKILLS)."""
+    """Skill ids on /petcat/skill. The first five are the brain policy's action space,
+    Discrete(5) (``BRAIN_SKILLS``); ``sit``, ``groom`` and ``eat`` are the cat postures a
+    personality may dispatch instead (``Personality.cat_postures``). ``get_up`` is not
+    selectable (see ACTIVE_SKILLS)."""
 
     HOLD = 0
     WALK = 1
     CROUCH = 2
     LIE_BELLY = 3
     STAY = 4
+    SIT = 5
+    GROOM = 6
+    EAT = 7
 
     @property
     def skill_name(self) -> str:
@@ -46,13 +52,23 @@ class SkillId(enum.IntEnum):
             ) from None
 
 
+#: The brain policy's action space, Discrete(5): what the paper's brain chooses among.
+BRAIN_SKILLS: tuple[SkillId, ...] = tuple(SkillId)[:5]
+#: Cat postures (scripted skills) a personality dispatches in place of a brain choice.
+CAT_POSTURES: tuple[SkillId, ...] = (SkillId.SIT, SkillId.GROOM, SkillId.EAT)
+
+
+def as_brain_skill(skill: SkillId) -> SkillId:
+    """``skill`` in the brain's action space: a cat posture is a still pose, so ``stay``."""
+    return SkillId.STAY if skill in CAT_POSTURES else skill
+
 #: The recovery the executor dispatches on a fall (never requested on /petcat/skill).
 GET_UP_SKILL = "get_up"
 #: The executor's safe state (no fresh robot state, or no skill yet).
 DAMPING_SKILL = "damping"
 #: Names published on /petcat/active_skill.
-ACTIVE_SKILLS: tuple[str, ...] = ("walk", "crouch", "lie_belly", "stay", GET_UP_SKILL,
-                                  DAMPING_SKILL)
+ACTIVE_SKILLS: tuple[str, ...] = ("walk", "crouch", "lie_belly", "stay", "sit", "groom",
+                                  "eat", GET_UP_SKILL, DAMPING_SKILL)
 
 
 class Mode(str, enum.Enum):

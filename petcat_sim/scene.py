@@ -1,7 +1,8 @@
 """The living room the cat lives in, and the tagged entities the brain knows about.
 
 The room is 6 x 6 m (walls at +-3 m) with a couch (elevated + soft), a cat bed (soft), a
-sunny patch under the window (warm) and a ball that rolls when bumped (play). Entities are
+sunny patch under the window (warm), a food bowl (food) and a ball that rolls when bumped
+(play). Entities are
 described once here; the MJCF and the /petcat/entities markers are both made from this
 table, so the brain's knowledge of the room can never drift from the physics.
 """
@@ -48,6 +49,10 @@ ENTITIES: tuple[Entity, ...] = (
            rgba="0.75 0.30 0.35 1", soft=True),
     Entity("sun_patch", ("warm",), (2.1, -2.1, 0.001), (0.6, 0.7, 0.001),
            rgba="1.0 0.9 0.4 0.45", collides=False),
+    # The food bowl is flat and does not collide: the cat stands over it to eat, and the
+    # physics every skill and the brain were trained in is unchanged by it.
+    Entity("food_bowl", ("food",), (-2.0, -2.0, 0.03), (0.12, 0.12, 0.03),
+           rgba="0.85 0.85 0.9 1", collides=False),
     Entity("ball", ("play",), BALL_START, (BALL_RADIUS,) * 3, shape="sphere",
            rgba="0.9 0.1 0.1 1"),
     Entity("wall_north", ("obstacle",), (0.0, ROOM_HALF, WALL_HEIGHT / 2),

@@ -69,6 +69,7 @@ from petcat_skills.skills import (
     Skill,
     SkillContext,
     StaySkill,
+    posture,
 )
 from petcat_skills.skills.policy_skill import GOAL_TOLERANCE
 from petcat_skills.velocity_estimator import (
@@ -96,7 +97,7 @@ WIND_DOWN_STILL_TICKS = 3
 WIND_DOWN_MAX_TICKS = 50
 _STOP = np.zeros(3)
 #: Skills that fold the legs on purpose: folded legs after them are no collapse.
-_LOWERING = ("lie_belly", "crouch")
+_LOWERING = ("lie_belly", "crouch", "sit", "groom", "eat")
 _THIGH_CALF = np.array([i % 3 != 0 for i in range(robot.NUM_JOINTS)])
 
 
@@ -178,6 +179,9 @@ class SkillExecutorCore:
         self._skills: dict[SkillId, Skill] = {
             SkillId.STAY: self.stay,
             SkillId.LIE_BELLY: LieBellySkill(),
+            SkillId.SIT: posture.sit(),
+            SkillId.GROOM: posture.groom(),
+            SkillId.EAT: posture.eat(),
         }
         self._policy_tried: set[SkillId] = set()
         self.requested = SkillId.STAY if initial_skill == SkillId.HOLD else initial_skill

@@ -1,4 +1,5 @@
-"""Keyframes and timing of the scripted skills (``lie_belly``, ``get_up``) and ``stay``'s gains.
+"""Keyframes and timing of the scripted skills (``lie_belly``, ``get_up``, the cat postures
+``sit``, ``groom`` and ``eat``) and ``stay``'s gains.
 
 Poses are 12-vectors in JOINT_NAMES order (FR, FL, RR, RL x hip, thigh, calf). Durations
 are control ticks (20 ms). The ``get_up`` numbers were tuned in simulation by
@@ -115,6 +116,62 @@ GET_UP_HAND_SET = GetUpKeyframes(
 )
 
 
+#: A cat sit: hind legs folded under the trunk, front legs nearly straight. In the living
+#: room it rests at trunk z 0.157 m, 21 degrees nose-up (projected gravity z -0.933: level
+#: by ``fall.LEVEL_GRAVITY_Z``), every foot on the floor; measured with the stand -> sit
+#: ramp of ``SIT`` below.
+SIT_POSE = np.array([0.1, 0.2, -1.3, -0.1, 0.2, -1.3, 0.1, 2.0, -2.7, -0.1, 2.0, -2.7])
+#: Head down at the food bowl: front legs bent, hind legs standing (trunk z 0.197 m, 22
+#: degrees nose-down, projected gravity z -0.929).
+EAT_POSE = np.array([0.1, 1.3, -2.5, -0.1, 1.3, -2.5, 0.1, 0.9, -1.8, -0.1, 0.9, -1.8])
+
+
+def _with(pose: np.ndarray, **legs: tuple[float, float, float]) -> tuple[float, ...]:
+    """``pose`` with the named legs (``FR``, ``FL``, ``RR``, ``RL``) set to (hip, thigh, calf)."""
+    out = np.array(pose, dtype=float)
+    for leg, joints in legs.items():
+        i = robot.LEG_NAMES.index(leg)
+        out[3 * i:3 * i + 3] = joints
+    return tuple(out)
+
+
+#: Grooming: a fore paw raised to the chin (foot 0.2 m up), licked in small calf strokes.
+_PAW_UP = (-0.1, -0.2, -2.2)
+_LICK = (-0.2, -0.2, -1.85)
+
+
+def _mirror(joints: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (-joints[0], joints[1], joints[2])
+
+
+@dataclass(frozen=True)
+class PostureKeyframes:
+    """A scripted posture: one ramp from wherever it starts to ``pose``, then the keyframes
+    of ``cycle`` (pose, ticks to reach it) in a loop for as long as it runs. ``done`` once
+    the ramp and ``settle_ticks`` have passed."""
+
+    pose: tuple[float, ...]
+    ramp_ticks: int = 100
+    kp: float = 60.0
+    kd: float = 2.0
+    settle_ticks: int = 25
+    cycle: tuple[tuple[tuple[float, ...], int], ...] = ()
+
+
+_SIT = tuple(SIT_POSE)
+_LEFT_UP, _LEFT_LICK = _with(SIT_POSE, FL=_PAW_UP), _with(SIT_POSE, FL=_LICK)
+_RIGHT_UP = _with(SIT_POSE, FR=_mirror(_PAW_UP))
+_RIGHT_LICK = _with(SIT_POSE, FR=_mirror(_LICK))
+_EAT_UP = _with(EAT_POSE, FR=(0.1, 1.3, -2.35), FL=(-0.1, 1.3, -2.35))
+
 STAY = StayGains()
 LIE_BELLY = LieBellyKeyframes()
 GET_UP = GetUpKeyframes()
+SIT = PostureKeyframes(pose=_SIT)
+#: sit, then lick the left fore paw (4 strokes), put it down, the same with the right
+GROOM = PostureKeyframes(pose=_SIT, cycle=(
+    (_LEFT_UP, 40), *((_LEFT_LICK, 15), (_LEFT_UP, 15)) * 4, (_SIT, 40), (_SIT, 50),
+    (_RIGHT_UP, 40), *((_RIGHT_LICK, 15), (_RIGHT_UP, 15)) * 4, (_SIT, 40), (_SIT, 50)))
+#: head down at the bowl, lapping: the front calves bob 0.15 rad
+EAT = PostureKeyframes(pose=tuple(EAT_POSE), ramp_ticks=60,
+                       cycle=((_EAT_UP, 25), (tuple(EAT_POSE), 25)))

@@ -78,6 +78,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("crouch_0.20", SkillId.CROUCH, Mode.OBSERVING),
     Variant("lie_belly", SkillId.LIE_BELLY),
     Variant("stay", SkillId.STAY),
+    # appended after the paper's skills, so every earlier pair keeps its seeds
+    Variant("sit", SkillId.SIT),
+    Variant("groom", SkillId.GROOM),
+    Variant("eat", SkillId.EAT),
 )
 BY_NAME = {v.name: v for v in VARIANTS}
 FROM_NAMES = (*BY_NAME, GET_UP)

@@ -42,6 +42,15 @@ class Recording:
     odom_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     odom_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
     odom_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    odom_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: projected gravity x (nose up < 0) at each /imu/data stamp
+    imu_gx: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: /joint_states stamps and positions (n, 12) in JOINT_NAMES order
+    joint_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    joint_q: np.ndarray = field(default_factory=lambda: np.zeros((0, robot.NUM_JOINTS)))
+    #: /petcat/play_target stamps and the ball's xy
+    ball_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ball_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def first_mode_time(self) -> float | None:
@@ -61,19 +70,20 @@ def _dedup(events: list[tuple[float, str]]) -> list[tuple[float, str]]:
 
 
 def load_recording(path: str | pathlib.Path) -> Recording:
-    """Read /clock, /petcat/mode, /petcat/active_skill, /imu/data, /odom and
-    /petcat/motor_command from an MCAP file."""
+    """Read /clock, /petcat/mode, /petcat/active_skill, /imu/data, /odom, /joint_states,
+    /petcat/play_target and /petcat/motor_command from an MCAP file."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     clock_log, clock_sim = [], []
     strings: dict[str, list[tuple[int, str]]] = {topics.MODE: [], topics.ACTIVE_SKILL: []}
-    imu_t, imu_gz = [], []
+    imu_t, imu_gz, imu_gx = [], [], []
+    joint_t, joint_q, ball_t, ball_xy, odom_xy = [], [], [], [], []
     command_log, outside_log = [], []
     odom_t, odom_z, odom_speed = [], [], []
     q_col, kp_col = MotorCommand.FIELDS.index("q"), MotorCommand.FIELDS.index("kp")
     wanted = [topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU, topics.MOTOR_COMMAND,
-              topics.ODOM]
+              topics.ODOM, topics.JOINT_STATES, topics.PLAY_TARGET]
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         messages = [(c.topic, m.log_time, msg) for _, c, m, msg
@@ -85,10 +95,22 @@ def load_recording(path: str | pathlib.Path) -> Recording:
         elif topic == topics.IMU:
             q = msg.orientation
             imu_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-            imu_gz.append(float(projected_gravity(np.array([q.w, q.x, q.y, q.z]))[2]))
+            g = projected_gravity(np.array([q.w, q.x, q.y, q.z]))
+            imu_gz.append(float(g[2]))
+            imu_gx.append(float(g[0]))
+        elif topic == topics.JOINT_STATES:
+            index = {name: i for i, name in enumerate(msg.name)}
+            if not all(name in index for name in robot.JOINT_NAMES):
+                continue  # malformed: the skills reject it too
+            joint_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            joint_q.append([msg.position[index[name]] for name in robot.JOINT_NAMES])
+        elif topic == topics.PLAY_TARGET:
+            ball_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            ball_xy.append([msg.point.x, msg.point.y])
         elif topic == topics.ODOM:
             odom_t.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             odom_z.append(msg.pose.pose.position.z)
+            odom_xy.append([msg.pose.pose.position.x, msg.pose.pose.position.y])
             odom_speed.append(float(np.hypot(msg.twist.twist.linear.x, msg.twist.twist.linear.y)))
         elif topic == topics.MOTOR_COMMAND:
             rows = np.asarray(msg.data, dtype=float)
@@ -115,10 +137,18 @@ def load_recording(path: str | pathlib.Path) -> Recording:
 
     order = np.argsort(imu_t, kind="stable")
     o = np.argsort(odom_t, kind="stable")
+    j = np.argsort(joint_t, kind="stable")
+    b = np.argsort(ball_t, kind="stable")
     return Recording(clock=sim, modes=timed(topics.MODE), skills=timed(topics.ACTIVE_SKILL),
                      imu_t=np.asarray(imu_t)[order], imu_gz=np.asarray(imu_gz)[order],
+                     imu_gx=np.asarray(imu_gx)[order],
                      odom_t=np.asarray(odom_t)[o], odom_z=np.asarray(odom_z)[o],
                      odom_speed=np.asarray(odom_speed)[o],
+                     odom_xy=np.asarray(odom_xy, dtype=float).reshape(-1, 2)[o],
+                     joint_t=np.asarray(joint_t)[j],
+                     joint_q=np.asarray(joint_q, dtype=float).reshape(-1, robot.NUM_JOINTS)[j],
+                     ball_t=np.asarray(ball_t)[b],
+                     ball_xy=np.asarray(ball_xy, dtype=float).reshape(-1, 2)[b],
                      outside_go1_range_t=np.array([sim_time_of(t) for t in outside_log]),
                      command_t=np.array([sim_time_of(t) for t in command_log]))
 
@@ -192,20 +222,49 @@ def analyse(rec: Recording, start: float | None = None, duration: float | None =
     }
 
 
+def _nearest(t_from: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``values`` (sampled at ``t_from``, sorted) at the nearest sample at or before ``t``."""
+    i = np.clip(np.searchsorted(t_from, t, side="right") - 1, 0, len(t_from) - 1)
+    return values[i]
+
+
 def posture_report(rec: Recording, start: float, end: float) -> dict[str, object]:
-    """The posture budget (percent per category), lying and active bouts, from the
-    recorded /odom and /imu/data over the window (``petcat_brain.posture``)."""
+    """The posture budget (percent per category), bouts, naps in comfort spots, the eating
+    posture away from the bowl and the ball the cat moved, from the recorded /odom,
+    /imu/data, /joint_states and /petcat/play_target over the window
+    (``petcat_brain.posture``; the room's bowl and comfort spots from ``petcat_sim.scene``)."""
+    from petcat_brain.decision import default_entities, in_nap_spot, nap_footprints
+
     inside = (rec.odom_t >= start) & (rec.odom_t <= end)
     t = rec.odom_t[inside]
     if t.size == 0:
         return {"samples": 0}
     gz = (np.interp(t, rec.imu_t, rec.imu_gz) if len(rec.imu_t) else np.full(t.size, -1.0))
-    cats = posture.classify(rec.odom_z[inside], rec.odom_speed[inside], gz)
+    gx = np.interp(t, rec.imu_t, rec.imu_gx) if len(rec.imu_gx) else None
+    q = _nearest(rec.joint_t, rec.joint_q, t) if len(rec.joint_t) else None
+    xy = rec.odom_xy[inside] if len(rec.odom_xy) else np.zeros((t.size, 2))
+    entities = default_entities()
+    bowl = next((np.asarray(e.center[:2]) for e in entities if e.has_tag("food")), None)
+    cats = posture.classify(rec.odom_z[inside], rec.odom_speed[inside], gz, gravity_x=gx,
+                            joints=q, xy=xy, bowl_xy=bowl)
     found = posture.bouts(t, cats, end=end)
-    return {"samples": int(t.size), "budget_percent": posture.budget(found),
-            "lying_bouts": posture.bout_stats(found, "lying"),
-            "active_bouts": posture.bout_stats(found, "active"),
-            "bouts": [[b.category, b.start, b.end] for b in found]}
+    spots = nap_footprints(entities)
+    out: dict[str, object] = {
+        "samples": int(t.size), "legs_recorded": q is not None,
+        "budget_percent": posture.budget(found),
+        "smit_budget_percent": posture.smit_budget(posture.budget(found)),
+        "lying_bouts": posture.bout_stats(found, "lying"),
+        "sitting_bouts": posture.bout_stats(found, "sitting"),
+        "active_bouts": posture.bout_stats(found, "active"),
+        "naps": posture.naps_in_spot(found, t, np.array([in_nap_spot(p, spots) for p in xy])),
+        "bouts": [[b.category, b.start, b.end] for b in found]}
+    if gx is not None and q is not None and bowl is not None:
+        away = posture.head_down_away_from_bowl(gx, q, xy, bowl)
+        dt = np.diff(t, append=end)
+        out["head_down_away_from_bowl_s"] = float(np.sum(dt[away]))
+    if len(rec.ball_t):
+        out["ball_pushed_m"] = posture.ball_pushed_m(_nearest(rec.ball_t, rec.ball_xy, t), xy)
+    return out
 
 
 def _fmt(value: float | None, spec: str = ".1f") -> str:
@@ -242,12 +301,22 @@ def table_markdown(report: dict[str, object]) -> str:
     ]
     pose = report.get("posture", {})
     if pose.get("samples"):
-        lying = pose["lying_bouts"]
-        lines += ["", "Posture from the recorded trunk (petcat_brain.posture), against pet cats:",
-                  "", posture.budget_table(pose["budget_percent"]), "",
-                  f"- lying bouts: {lying['n']}" + (
-                      f", median {lying['median_s']:.1f} s, longest {lying['longest_s']:.1f} s"
-                      if lying["n"] else "")]
+        lines += ["", "Posture from the recorded trunk and legs (petcat_brain.posture), against "
+                  "pet cats:", "", posture.budget_table(pose["budget_percent"]), ""]
+        for name in ("lying", "sitting", "active"):
+            b = pose[f"{name}_bouts"]
+            lines.append(f"- {name} bouts: {b['n']}" + (
+                f", median {b['median_s']:.1f} s, longest {b['longest_s']:.1f} s"
+                if b["n"] else ""))
+        naps = pose["naps"]
+        lines.append(f"- naps (lying bouts >= {posture.NAP_BOUT_S:.0f} s): {naps['naps']}, "
+                     f"{naps['in_comfort_spot']} in a comfort spot (bed, couch, sunny patch)")
+        if "head_down_away_from_bowl_s" in pose:
+            lines.append(f"- the eating posture away from the food bowl: "
+                         f"{pose['head_down_away_from_bowl_s']:.1f} s")
+        if "ball_pushed_m" in pose:
+            lines.append(f"- ball moved by the cat (within {posture.BALL_NEAR_TRUNK} m of the "
+                         f"trunk): {pose['ball_pushed_m']:.1f} m")
     return "\n".join(lines) + "\n"
 
 

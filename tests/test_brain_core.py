@@ -43,7 +43,7 @@ from petcat_brain.rewards import (
     r_hold,
     r_play,
 )
-from petcat_msgs_py.types import BaseSample, Mode, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, BaseSample, Mode, SkillId
 from petcat_runtime import manifest
 
 torch.set_num_threads(1)
@@ -450,7 +450,7 @@ def test_attractor_off_exposes_every_skill_and_publishes_no_mode():
     inputs = ObservationInputs(base_at(), 1.0, None)
     ds = [core.decide(inputs, 3.0 * k) for k in range(200)]
     assert all(d.mode is None and d.outcome is Outcome.UNGATED for d in ds)
-    assert {d.skill for d in ds} == set(SkillId)
+    assert {d.skill for d in ds} == set(BRAIN_SKILLS)
 
 
 def test_uninstalled_skills_become_hold_in_the_node_path_too():
@@ -509,7 +509,7 @@ def test_a_verified_sb3_model_is_loaded_and_acts_on_the_brain_observation(tmp_pa
 
     class Spaces(gym.Env):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
-        action_space = gym.spaces.Discrete(len(SkillId))
+        action_space = gym.spaces.Discrete(len(BRAIN_SKILLS))
 
         def reset(self, *, seed=None, options=None):
             return np.zeros(OBS_DIM, np.float32), {}

@@ -24,13 +24,13 @@ from petcat_brain.mood import reward_weights_of
 from petcat_brain.observation import OBS_DIM, ObservationInputs, build_brain_observation
 from petcat_brain.rewards import HOLD_BONUS
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import Mode, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, CAT_POSTURES, Mode, SkillId
 from petcat_runtime import manifest
 from petcat_sim.ball import BallRolls
 
 torch.set_num_threads(1)
 TICK = robot.CONTROL_DT
-SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY})
+SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY, *CAT_POSTURES})
 
 
 class Always:
@@ -80,7 +80,7 @@ def test_gym_api(tmp_path):
     obs, info = env.reset(seed=3)
     assert obs.shape == (OBS_DIM,) and obs.dtype == np.float32
     assert env.observation_space.contains(obs)
-    assert env.action_space.n == len(SkillId)
+    assert env.action_space.n == len(BRAIN_SKILLS)
     steps = 0
     while True:
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
@@ -277,7 +277,8 @@ def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
             learned.append(skill)
         except manifest.ModelIntegrityError:
             pass
-    assert report["skills_installed"] == sorted(["hold", "lie_belly", "stay", *learned])
+    assert report["skills_installed"] == sorted(["hold", "lie_belly", "stay", "sit", "groom",
+                                                 "eat", *learned])
 
     resumed = train(replace(args, total_timesteps=128, resume=True, install=True,
                             models_dir=str(models)))

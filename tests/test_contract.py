@@ -63,7 +63,7 @@ def test_skill_and_mode_parsing() -> None:
     assert SkillId.parse(3) is SkillId.LIE_BELLY
     assert SkillId.WALK.skill_name == "walk"
     with pytest.raises(errors.UnknownIdError, match="valid ids are 0 hold"):
-        SkillId.parse(7)
+        SkillId.parse(8)
     assert Mode.parse(" playing ") is Mode.PLAYING
     with pytest.raises(errors.UnknownIdError, match="valid modes are RESTING"):
         Mode.parse("SLEEPING")

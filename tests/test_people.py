@@ -99,9 +99,10 @@ def test_a_sociable_cat_walks_to_a_person(mode, sociability, personality, goes):
         assert distance > PERSON_STANDOFF + 0.05 or mode is Mode.PLAYING
 
 
-def test_a_sociable_house_cat_walks_to_its_person_to_rest():
+def test_a_sociable_house_cat_walks_to_its_person_to_nap():
     core = core_of(load_personality("house_cat"), mood_mean=0.5, forced_mode=Mode.EXPLORING)
-    core.set_forced_mode(Mode.RESTING, 1.0)  # RESTING begins: walk_to_rest applies
+    core.drives.fatigue = 1.0  # tired: the RESTING visit is a nap, and walk_to_rest applies
+    core.set_forced_mode(Mode.RESTING, 1.0)
     person = np.array([1.5, -1.0, 0.0])
     decision = core.apply(int(SkillId.LIE_BELLY), inputs_at((0.0, 0.0), person), 2.0)
     assert decision.skill is SkillId.WALK and decision.outcome is Outcome.TO_REST_SPOT
@@ -144,10 +145,11 @@ def test_touch_messages_are_checked(data, error):
     assert codec.decode_touch(codec.encode_touch(0.25)) == pytest.approx(0.25)
 
 
-def test_a_house_cat_walks_to_a_comfort_spot_before_it_rests():
-    """RESTING begun away from the soft spots: walk to one whatever the policy proposes,
-    then the paper's RESTING gate (walk blocked) once it is there."""
+def test_a_tired_house_cat_walks_to_a_comfort_spot_before_it_naps():
+    """A nap (RESTING begun tired) away from the comfort spots: walk to one whatever the
+    policy proposes, then lie down there, with the paper's RESTING gate (walk blocked)."""
     core = core_of(load_personality("house_cat"))
+    core.drives.fatigue = 1.0
     core.set_forced_mode(Mode.RESTING, 1.0)
     assert core.to_rest_spot
     far = core.apply(int(SkillId.LIE_BELLY), inputs_at((0.0, 0.0)), 2.0)

@@ -1,18 +1,33 @@
 # A settled adult house cat: a mode holds for minutes once it has held a while, decisions
-# come slower, and the mood drifts over minutes, leaning to low energy and sociability.
+# come slower, and the mood drifts over minutes: low energy, watchful and sociable.
 # Mood dimensions: energy, alertness, sociability, curiosity, comfort, play.
 name: house_cat
 description: a settled adult house cat; long stays in a mode, low energy
-mode_persistence: 1.5
+mode_persistence: 1.0
 min_dwell_s: 20.0
-temperature: 0.8
+temperature: 0.7
 decision_period_s: [3.0, 8.0]
-mood: {time_constant: 300.0, stationary_std: 0.35, mean: [-0.4, -0.1, 0.2, -0.2, 0.4, -0.2]}
+mood: {time_constant: 300.0, stationary_std: 0.25, mean: [-0.9, 0.45, 0.6, -0.2, 0.4, -0.2]}
 # People (/petcat/touch, /petcat/person): petting calms it and makes it sociable, and a
 # sociable house cat walks over to a person instead of a vantage spot or a waypoint, and
 # rests or grooms beside them instead of on its bed.
 touch_response: 1.0
 approach_person: true
-# Naps where a cat naps: RESTING begun away from the bed, the couch or the sunny patch walks
-# there first (slowly: walk runs at 0.3 of its speed in RESTING), then rests.
+# Naps where a cat naps: a nap (below) begun away from the bed, the couch or the sunny
+# patch walks there first (slowly: walk runs at 0.3 of its speed in RESTING), then lies down.
 walk_to_rest: true
+# Cat postures in place of the paper's skills: resting without being tired it loafs
+# (sits), it sits to watch and once it has walked to where it watches from, it washes when
+# the brain would crouch while watching, and in GROOMING it sits and licks its paws.
+postures:
+  RESTING: {stay: sit, crouch: sit, lie_belly: sit}
+  OBSERVING: {stay: sit, crouch: groom, walk: sit}
+  GROOMING: {stay: groom, crouch: groom, lie_belly: sit}
+  EXPLORING: {stay: sit}
+  PLAYING: {stay: sit}
+# Drives: being awake tires it (walking twice as fast) and lying rests it; tired, it naps
+# (a RESTING visit begun at fatigue 0.5 holds until it is rested), rested its energy rises.
+# Hungry about every 35 minutes: a 2-minute meal at the bowl, then a 2-minute wash.
+drives: {fatigue_awake_s: 2400.0, fatigue_rest_s: 700.0, fatigue_mood: 0.2,
+         hungry_after_s: 2100.0, meal_s: 120.0, groom_after_meal_s: 120.0, hunger_mood: 0.1}
+

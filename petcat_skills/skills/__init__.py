@@ -5,6 +5,7 @@ from petcat_skills.skills.blend import GAIN_BLEND_TICKS, MAX_BLEND_STEP, Blender
 from petcat_skills.skills.get_up import GetUpSkill
 from petcat_skills.skills.lie_belly import LieBellySkill
 from petcat_skills.skills.policy_skill import PolicySkill
+from petcat_skills.skills.posture import PostureSkill
 from petcat_skills.skills.stay import StaySkill
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "LieBellySkill",
     "PolicySkill",
     "PoseRamp",
+    "PostureSkill",
     "Skill",
     "SkillContext",
     "StaySkill",
