@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pathlib
 
-from petcat_msgs_py.types import SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, SkillId
 from petcat_runtime import manifest
 
 
@@ -18,7 +18,7 @@ def installed_skills(models_dir: pathlib.Path = manifest.MODELS_DIR) -> frozense
     from petcat_skills.executor import POLICY_FILES
     from petcat_skills.policy import PolicyFormatError, load_policy
 
-    found = {s for s in SkillId if s not in POLICY_FILES}
+    found = {s for s in BRAIN_SKILLS if s not in POLICY_FILES}
     for skill, name in POLICY_FILES.items():
         try:
             load_policy(name, pathlib.Path(models_dir))

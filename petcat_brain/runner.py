@@ -31,8 +31,8 @@ from petcat_brain.observation import ObservationInputs
 from petcat_msgs_py import topics
 from petcat_msgs_py.diagnostics import Level, RejectionCounter
 from petcat_msgs_py.errors import ContractError
+from petcat_msgs_py.types import BRAIN_SKILLS, MOOD_LABELS, BaseSample, Mode, SkillId
 from petcat_msgs_py.types import GET_UP_SKILL as GET_UP
-from petcat_msgs_py.types import MOOD_LABELS, BaseSample, Mode, SkillId
 from petcat_runtime import manifest
 from petcat_runtime.log import Log, Throttle
 
@@ -272,7 +272,7 @@ class BrainRunner:
         try:
             self._installed = find()
         except Exception:  # noqa: BLE001 - never without a mask: the scripted skills only
-            self._installed = frozenset(s for s in SkillId if s not in (SkillId.WALK,
+            self._installed = frozenset(s for s in BRAIN_SKILLS if s not in (SkillId.WALK,
                                                                         SkillId.CROUCH))
 
     def models_loading(self) -> bool:
@@ -287,7 +287,7 @@ class BrainRunner:
         self._finder.join()
         self._finder = None
         self.core.installed = self._installed
-        missing = sorted(s.skill_name for s in SkillId if s not in self._installed)
+        missing = sorted(s.skill_name for s in BRAIN_SKILLS if s not in self._installed)
         if missing:
             self.log.warning(f"no verified policy for {', '.join(missing)} in "
                              f"{manifest.MODELS_DIR}: decisions for them become HOLD, as in "

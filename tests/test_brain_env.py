@@ -24,13 +24,13 @@ from petcat_brain.mood import reward_weights_of
 from petcat_brain.observation import OBS_DIM, ObservationInputs, build_brain_observation
 from petcat_brain.rewards import HOLD_BONUS
 from petcat_msgs_py import robot
-from petcat_msgs_py.types import BRAIN_SKILLS, CAT_POSTURES, Mode, SkillId
+from petcat_msgs_py.types import BRAIN_SKILLS, Mode, SkillId
 from petcat_runtime import manifest
 from petcat_sim.ball import BallRolls
 
 torch.set_num_threads(1)
 TICK = robot.CONTROL_DT
-SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY, *CAT_POSTURES})
+SCRIPTED = frozenset({SkillId.HOLD, SkillId.STAY, SkillId.LIE_BELLY})
 
 
 class Always:
@@ -277,8 +277,7 @@ def test_smoke_training_resumes_installs_and_beats_nothing_silently(tmp_path):
             learned.append(skill)
         except manifest.ModelIntegrityError:
             pass
-    assert report["skills_installed"] == sorted(["hold", "lie_belly", "stay", "sit", "groom",
-                                                 "eat", *learned])
+    assert report["skills_installed"] == sorted(["hold", "lie_belly", "stay", *learned])
 
     resumed = train(replace(args, total_timesteps=128, resume=True, install=True,
                             models_dir=str(models)))
