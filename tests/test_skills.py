@@ -200,12 +200,43 @@ def test_every_scripted_pose_is_inside_the_go1_range():
         **{f"get_up right ({side:+d})": keyframes.righting_pose(
             side, (f.right_hip, f.right_thigh, f.right_calf),
             (f.push_hip, f.push_thigh, f.push_calf)) for side in (-1, 1)},
+        **{f"{name} {i}": np.array(pose) for name, frames in (
+            ("sit", keyframes.SIT), ("groom", keyframes.GROOM), ("eat", keyframes.EAT))
+           for i, pose in enumerate((frames.pose, *(p for p, _ in frames.cycle)))},
     }
     for name, q in poses.items():
         outside = robot.outside_enforce_range(q)
         assert not outside.any(), (
             f"{name} sends {[robot.JOINT_NAMES[i] for i in np.flatnonzero(outside)]} outside "
             f"the Go1 range: {q[outside]}")
+
+
+# ---------------------------------------------------------------------- cat postures
+@pytest.mark.parametrize(("skill", "nose_up"), [(SkillId.SIT, True), (SkillId.GROOM, True),
+                                                (SkillId.EAT, False)])
+def test_the_cat_postures_settle_level_and_pitched_through_the_executor(physics, skill,
+                                                                         nose_up):
+    """From standing, each posture settles inside the level bar (so soaks count it upright),
+    pitched as designed, all four feet down except a licked paw, never clipped."""
+    state = stand(physics)
+    ex = SkillExecutorCore()
+    ex.request_skill(skill)
+    gx, gz, paw = [], [], []
+
+    def record(t, s, out):
+        assert out.active_skill == skill.skill_name
+        gx.append(s.projected_gravity[0])
+        gz.append(s.projected_gravity[2])
+        paw.append(physics.foot_heights()[:2].max())
+
+    run_executor(physics, ex, state, 600, record)  # 12 s: the whole groom cycle and more
+    settled = slice(150, None)
+    assert max(gz[settled]) < fall.LEVEL_GRAVITY_Z
+    pitch = np.array(gx[settled])
+    assert np.all(pitch < -0.2) if nose_up else np.all(pitch > 0.2)
+    assert ex.stats.commands_clipped == 0 and ex.stats.falls_detected == 0
+    raised = max(paw[settled])
+    assert (raised > 0.1) if skill is SkillId.GROOM else (raised < 0.05), raised
 
 
 # ---------------------------------------------------------------------- lie_belly
