@@ -186,6 +186,8 @@ class ModeAttractor:
         self.persistence = persistence
         self.mode: Mode | None = None
         self.entered_at = 0.0
+        self.settled_at = 0.0
+        """since when the current mode's persistence accrues (its entry, or a ``restart``)"""
         self.forced: Mode | None = None
         self.history: list[ModeChange] = []
         self._origin = 0.0
@@ -213,7 +215,7 @@ class ModeAttractor:
         self._checks_done += 1
         if hold or self.forced is not None or t - self.entered_at < self.min_dwell - _TIME_EPS:
             return None
-        mode = self._sample(mood_drive, time_in_mode=t - self.entered_at)
+        mode = self._sample(mood_drive, time_in_mode=t - self.settled_at)
         if mode == self.mode:
             return None
         return self._enter(mode, t, "sampled")
@@ -227,6 +229,11 @@ class ModeAttractor:
             return None
         return self._enter(mode, now, "forced")
 
+    def restart_persistence(self, now: float) -> None:
+        """The current mode's persistence accrues afresh from ``now`` (a nap held the mode
+        by itself: its length must not make the waking cat's mode stick)."""
+        self.settled_at = float(now)
+
     def time_in_mode(self, now: float) -> float:
         return float(now) - self.entered_at
 
@@ -234,6 +241,7 @@ class ModeAttractor:
         """Move every stored time by ``offset`` (the clock was reset, e.g. a sim restart)."""
         self._origin += offset
         self.entered_at += offset
+        self.settled_at += offset
 
     def probabilities(self, mood_drive: np.ndarray, time_in_mode: float = 0.0) -> np.ndarray:
         """The mode softmax at a check, the current mode favoured by its time so far."""
@@ -251,7 +259,7 @@ class ModeAttractor:
 
     def _enter(self, mode: Mode, t: float, reason: str) -> ModeChange:
         change = ModeChange(time=float(t), previous=self.mode, mode=mode, reason=reason)
-        self.mode, self.entered_at = mode, float(t)
+        self.mode, self.entered_at, self.settled_at = mode, float(t), float(t)
         self.history.append(change)
         return change
 

@@ -295,6 +295,7 @@ class BrainCore:
                 self.mood.step(t - self._time)
                 self._step_drives(t)
                 self._time = t
+                self._wake_if_rested(t)
                 change = self.attractor.check(self.mood.mode_drive(), hold=self.nap_holds())
                 if change is not None:
                     changes.append(change)
@@ -303,6 +304,15 @@ class BrainCore:
         self._step_drives(now)
         self._time = now
         return changes
+
+    def _wake_if_rested(self, t: float) -> None:
+        """A nap is over once the cat is rested: RESTING goes on as a loaf, and its mode's
+        persistence starts from the waking, not from the nap's start."""
+        if self.napping and self.drives.params.fatigue_awake_s > 0.0 \
+                and self.drives.fatigue <= self.drives.params.wake_fatigue:
+            self.napping = False
+            self.to_rest_spot = False
+            self.attractor.restart_persistence(t)
 
     def nap_holds(self) -> bool:
         """A nap keeps RESTING until the cat is rested (``DriveParams.wake_fatigue``)."""
@@ -433,6 +443,9 @@ class BrainCore:
             drives.fed()
             self.meal = None
             self._groom_until = now + drives.params.groom_after_meal_s
+            if self.napping:  # a meal in the middle of a nap: back to the nap spot after
+                self.to_rest_spot = self.config.personality.walk_to_rest
+                self._rest_walk_since = None
         if now < self._groom_until:
             return SkillId.GROOM, Outcome.AFTER_MEAL, here
         return None

@@ -4,8 +4,11 @@ A personality sets how the mode attractor and the mood behave: how strongly a mo
 once the cat is in it (``mode_persistence``: the current mode's logit at a check grows with
 log(1 + time in mode / min dwell)), the minimum dwell, the softmax temperature, the range of
 the decision period, and the mood process (time constant, spread, long-run mean per
-dimension). ``paper`` is exactly the paper's parameters, and the default. The bundled ones
-live in ``petcat_brain/personalities/``; a user's own is any YAML file with the same keys::
+dimension), how it takes to people, which cat postures replace the brain's skills in which
+mode (``postures``), and its homeostatic drives (``drives``: fatigue and naps, hunger and
+meals at the food bowl; ``petcat_brain.drives``). ``paper`` is exactly the paper's
+parameters, and the default. The bundled ones live in ``petcat_brain/personalities/``; a
+user's own is any YAML file with the same keys::
 
     name: sleepy
     description: naps a lot
@@ -17,6 +20,9 @@ live in ``petcat_brain/personalities/``; a user's own is any YAML file with the 
     touch_response: 1.0
     approach_person: true
     walk_to_rest: true
+    postures: {OBSERVING: {stay: sit, walk: sit}, GROOMING: {stay: groom}}
+    drives: {fatigue_awake_s: 1800, fatigue_rest_s: 900, fatigue_mood: 0.3,
+             hungry_after_s: 3600, meal_s: 90}
 
 ``load_personality("house_cat")`` or ``load_personality("path/to/sleepy.yaml")``; a bad file
 raises ``PersonalityError`` naming the file, the key and what is valid.

@@ -12,7 +12,7 @@ executor dispatched (projected gravity z > -0.5) after the switch. ``get_up`` as
 Also counted per trial: motor commands carrying a joint target outside the range a real Go1
 may be sent (``robot.ENFORCE_LOWER/UPPER``).
 
-    python scripts/eval_transitions.py                    # 14 per pair: 2,016 transitions
+    python scripts/eval_transitions.py                    # 14 per pair: 3,150 transitions
     python scripts/eval_transitions.py --per-pair 2 --only-from walk_1.0,stay
     python scripts/eval_transitions.py --jobs 2 --seed 7
 
