@@ -17,6 +17,8 @@ TILTED = (10.0, 12.0)  # on its side (projected gravity z = 0) while getting up
 FOLDED = (4.0, 6.0)  # calves commanded to -2.80 rad (past a Go1's -2.721) with kp > 0
 LIMP_FOLDED = (6.0, 7.0)  # the same targets with kp 0: no position term, not counted
 WALKING = (12.0, 18.0)  # the trunk moves at 0.5 m/s
+SITTING = (0.0, 4.0)  # the legs in the sit pose, the trunk 21 degrees nose-up
+BALL_NUDGED = (0.0, 2.0)  # the ball rolls 0.02 m per sample beside the trunk, then away
 
 
 def _command(t: float):
@@ -44,6 +46,32 @@ def _odom(t: float, stamp):
     return msg
 
 
+def _joint_states(t: float, stamp):
+    from sensor_msgs.msg import JointState
+
+    from petcat_msgs_py import robot
+    from petcat_skills import keyframes
+
+    pose = keyframes.SIT_POSE if SITTING[0] <= t < SITTING[1] else robot.HOME_POSE
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(reversed(robot.JOINT_NAMES))  # read by name, not by position
+    msg.position = [float(q) for q in reversed(pose)]
+    return msg
+
+
+def _ball(t: float, stamp):
+    from geometry_msgs.msg import PointStamped
+
+    msg = PointStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = topics.ODOM_FRAME
+    near = BALL_NUDGED[0] <= t < BALL_NUDGED[1]
+    # nudged along beside the cat, then rolled away by someone else, 0.05 m a sample
+    msg.point.x = 0.1 + 0.2 * t if near else 0.5 + 0.5 * (t - BALL_NUDGED[1])
+    return msg
+
+
 def _write(path) -> None:
     from builtin_interfaces.msg import Time
     from mcap.writer import Writer
@@ -58,7 +86,8 @@ def _write(path) -> None:
         mcap = Writer(f)
         mcap.start(profile="ros2", library="test")
         for topic in (topics.CLOCK, topics.MODE, topics.ACTIVE_SKILL, topics.IMU,
-                      topics.MOTOR_COMMAND, topics.ODOM):
+                      topics.MOTOR_COMMAND, topics.ODOM, topics.JOINT_STATES,
+                      topics.PLAY_TARGET):
             t = topics.BY_NAME[topic].msg_type
             schema = mcap.register_schema(name=schema_name(t), encoding="ros2msg",
                                           data=message_definition(t).encode())
@@ -81,6 +110,11 @@ def _write(path) -> None:
             tilted = TILTED[0] <= t < TILTED[1]
             imu.orientation.w = math.cos(math.pi / 4) if tilted else 1.0
             imu.orientation.x = math.sin(math.pi / 4) if tilted else 0.0
+            if SITTING[0] <= t < SITTING[1]:  # pitched nose-up 21 degrees
+                imu.orientation.w = math.cos(math.radians(-21) / 2)
+                imu.orientation.y = math.sin(math.radians(-21) / 2)
+            write(topics.JOINT_STATES, _joint_states(t, stamp), log_time=log + 11)
+            write(topics.PLAY_TARGET, _ball(t, stamp), log_time=log + 13)
             write(topics.IMU, imu, log_time=log + 10)
             write(topics.MOTOR_COMMAND, _command(t), log_time=log + 15)
             write(topics.ODOM, _odom(t, stamp), log_time=log + 12)
@@ -160,12 +194,19 @@ def test_posture_budget_from_the_recorded_trunk(report_and_recording, tmp_path) 
     pose = report["posture"]
     assert pose["samples"] == 200
     share = pose["budget_percent"]
-    # standing 0-10 s, fallen (tilted) 10-12, walking 12-18, lying 18-19.9 (the last clock)
+    # sitting 0-4 s (legs and pitch), standing 4-10, fallen (tilted) 10-12, walking 12-18,
+    # lying 18-19.9 (the last clock)
+    assert share["sitting"] == pytest.approx(100 * 4.0 / 19.9, abs=1.0)
     assert share["fallen"] == pytest.approx(100 * 2.0 / 19.9, abs=1.0)
     assert share["active"] == pytest.approx(100 * 6.0 / 19.9, abs=1.0)
     assert share["lying"] == pytest.approx(100 * 1.9 / 19.9, abs=1.0)
-    assert share["standing"] == pytest.approx(100 * 10.0 / 19.9, abs=1.0)
-    assert pose["lying_bouts"]["n"] == 1
+    assert share["standing"] == pytest.approx(100 * 6.0 / 19.9, abs=1.0)
+    assert pose["lying_bouts"]["n"] == 1 and pose["sitting_bouts"]["n"] == 1
+    # the ball the cat nudged beside it (0.02 m a sample while within 0.5 m), not the roll
+    # someone gave it far off
+    # (0.4 m, and the first 0.05 m step of the roll, which starts at the circle's edge)
+    assert pose["ball_pushed_m"] == pytest.approx(0.45, abs=0.011)
+    assert pose["head_down_away_from_bowl_s"] == 0.0
     assert "| active | 30.2 % | 2.8 % |" in table_markdown(report)
     from petcat_tools.rollout_report import plot_budget
 
