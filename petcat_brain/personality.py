@@ -182,21 +182,30 @@ def _drives(where: str, raw: object) -> DriveParams:
     values: dict[str, object] = {}
     for key, (low, high) in DRIVE_BOUNDS.items():
         if key in raw:
-            value = _number(where, f"drives.{key}", raw[key])
-            if not low <= value <= high:
-                raise PersonalityError(f"{where}: drives.{key} = {value:g} is outside "
-                                       f"[{low:g}, {high:g}]")
-            values[key] = value
+            values[key] = _bounded(where, f"drives.{key}", raw[key], low, high)
     if "initial_hunger" in raw:
-        pair = raw["initial_hunger"]
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise PersonalityError(f"{where}: drives.initial_hunger must be [low, high]")
-        low, high = (_number(where, "drives.initial_hunger", v) for v in pair)
-        if not 0.0 <= low <= high <= 1.0:
-            raise PersonalityError(f"{where}: drives.initial_hunger = [{low:g}, {high:g}] "
-                                   "needs 0 <= low <= high <= 1")
-        values["initial_hunger"] = (low, high)
+        values["initial_hunger"] = _pair(where, "drives.initial_hunger", raw["initial_hunger"],
+                                         0.0, 1.0)
     return DriveParams(**values)
+
+
+def _bounded(where: str, key: str, value: object, low: float, high: float) -> float:
+    number = _number(where, key, value)
+    if not low <= number <= high:
+        raise PersonalityError(f"{where}: {key} = {number:g} is outside [{low:g}, {high:g}]")
+    return number
+
+
+def _pair(where: str, key: str, value: object, low: float, high: float
+          ) -> tuple[float, float]:
+    """[a, b] with low <= a <= b <= high."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise PersonalityError(f"{where}: {key} must be [low, high]")
+    a, b = (_number(where, key, v) for v in value)
+    if not low <= a <= b <= high:
+        raise PersonalityError(f"{where}: {key} = [{a:g}, {b:g}] needs {low:g} <= low <= "
+                               f"high <= {high:g}")
+    return a, b
 
 
 def parse_personality(raw: object, where: str) -> Personality:
@@ -211,22 +220,12 @@ def parse_personality(raw: object, where: str) -> Personality:
         raise PersonalityError(f"{where}: 'name' (a non-empty string) is required")
     values: dict[str, object] = {"name": raw["name"].strip(),
                                  "description": str(raw.get("description", ""))}
-    for key, (low, high) in BOUNDS.items():
+    for key, (low, high) in BOUNDS.items():  # (temperature's low bound is above 0)
         if key in raw:
-            value = _number(where, key, raw[key])
-            if not low <= value <= high or (key == "temperature" and value <= 0):
-                raise PersonalityError(f"{where}: {key} = {value:g} is outside [{low:g}, "
-                                       f"{high:g}]")
-            values[key] = value
+            values[key] = _bounded(where, key, raw[key], low, high)
     if "decision_period_s" in raw:
-        period = raw["decision_period_s"]
-        if not isinstance(period, list) or len(period) != 2:
-            raise PersonalityError(f"{where}: decision_period_s must be [low, high] seconds")
-        low, high = (_number(where, "decision_period_s", v) for v in period)
-        if not 0.05 <= low <= high <= 60.0:
-            raise PersonalityError(f"{where}: decision_period_s = [{low:g}, {high:g}] needs "
-                                   "0.05 <= low <= high <= 60")
-        values["decision_period_s"] = (low, high)
+        values["decision_period_s"] = _pair(where, "decision_period_s (seconds)",
+                                            raw["decision_period_s"], 0.05, 60.0)
     if "mood" in raw:
         values["mood"] = _mood(where, raw["mood"])
     if "postures" in raw:
