@@ -276,6 +276,7 @@ class Outcome(str, enum.Enum):
     HARD_BLOCKED = "hard_blocked"  # blocked in the mode, replaced by HOLD
     UNGATED = "ungated"  # attractor disabled: everything passes
     TO_REST_SPOT = "to_rest_spot"  # RESTING begun away from a comfort spot: walk there first
+    TO_PERSON = "to_person"  # RESTING or GROOMING by a person: walk to their side first
     TO_FOOD = "to_food"  # hungry: walking to the food bowl, whatever the mode
     EATING = "eating"  # at the bowl, eating until the meal is over
     AFTER_MEAL = "after_meal"  # grooming after a meal

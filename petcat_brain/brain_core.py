@@ -239,6 +239,8 @@ class BrainCore:
         self.to_rest_spot = False
         """RESTING has begun and the cat is still on its way to a comfort spot"""
         self._rest_walk_since: float | None = None
+        self._settled_by_person = False
+        self._person_walk_since: float | None = None
         self.napping = False
         """this RESTING visit is a nap (``DriveParams.nap_fatigue``): lying, no postures"""
         self.drives = Drives(p.drives, streams[6])
@@ -378,9 +380,9 @@ class BrainCore:
         chosen = SkillId.parse(action)
         usable = mask_uninstalled(chosen, self.installed)
         gated: GateResult = self.gate.apply(self.mode, usable)
+        person = self.person_to_approach(inputs.person)
         goal = self.goals.select(self.mode, inputs.base.position[:2], inputs.play_target,
-                                 person=self.person_to_approach(inputs.person),
-                                 nap=self.napping)
+                                 person=person, nap=self.napping)
         skill, outcome = gated.skill, gated.outcome
         trunk_xy = inputs.base.position[:2]
         drive = self._drive_decision(trunk_xy, float(now))
@@ -388,6 +390,8 @@ class BrainCore:
             skill, outcome, goal = drive
         elif self._walking_to_rest(trunk_xy, goal, float(now)):
             skill, outcome = SkillId.WALK, Outcome.TO_REST_SPOT
+        elif self._walking_to_person(trunk_xy, goal, person, float(now)):
+            skill, outcome = SkillId.WALK, Outcome.TO_PERSON
         else:
             if skill is SkillId.HOLD:
                 # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
@@ -461,6 +465,8 @@ class BrainCore:
             or drives.fatigue >= drives.params.nap_fatigue)
         self.to_rest_spot = self.napping and self.config.personality.walk_to_rest
         self._rest_walk_since = None
+        self._settled_by_person = False
+        self._person_walk_since: float | None = None
 
     def touch(self, intensity: float, now: float) -> bool:
         """A touch of ``intensity`` in [0, 1] at ``now``: the mood moves by the
@@ -495,6 +501,22 @@ class BrainCore:
             self.to_rest_spot = False  # rest as usual
         return self.to_rest_spot
 
+    def _walking_to_person(self, trunk_xy: np.ndarray, goal: np.ndarray,
+                           person: np.ndarray | None, now: float) -> bool:
+        """Whether this RESTING or GROOMING decision first walks to the side of a person the
+        cat goes to (``person_to_approach``): once per visit, until it is there (or
+        REST_WALK_TIMEOUT_S passed); then it settles there as the mode has it."""
+        if (person is None or self._settled_by_person or SkillId.WALK not in self.installed
+                or self.mode not in (Mode.RESTING, Mode.GROOMING)):
+            return False
+        if self._person_walk_since is None:
+            self._person_walk_since = now
+        if np.hypot(*(np.asarray(trunk_xy, dtype=float)[:2] - goal[:2])) <= REST_SPOT_REACHED \
+                or now - self._person_walk_since > REST_WALK_TIMEOUT_S:
+            self._settled_by_person = True
+            return False
+        return True
+
     def _arrived_to_rest(self, trunk_xy: np.ndarray, goal_xy: np.ndarray) -> bool:
         """In the comfort spot (bed, couch, sunny patch) the goal is in (the edge of the cat
         bed is as good as its middle); near the goal when it is in none (a person's side)."""
@@ -511,7 +533,9 @@ class BrainCore:
         to the rest spot is not stopped."""
         if self.mode is None or skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
             return None
-        if (self.to_rest_spot or self.meal == "to_food") and self.running is SkillId.WALK:
+        if (self.to_rest_spot or self.meal == "to_food"
+                or (self._person_walk_since is not None and not self._settled_by_person)) \
+                and self.running is SkillId.WALK:
             return None
         self.running = self.posture_of(SkillId.STAY)
         self.blocked_holds_replaced += 1

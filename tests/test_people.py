@@ -167,3 +167,25 @@ def test_the_papers_cat_never_walks_in_resting():
     core.set_forced_mode(Mode.RESTING, 1.0)
     assert not core.to_rest_spot
     assert core.apply(int(SkillId.WALK), inputs_at((0.0, 0.0)), 2.0).skill is not SkillId.WALK
+
+
+@pytest.mark.parametrize("mode", [Mode.GROOMING, Mode.RESTING])
+def test_a_sociable_house_cat_walks_to_its_person_before_it_settles(mode):
+    """Rested (no nap) too: GROOMING and RESTING block walk, but a cat that goes to people
+    first walks to the person's side, once per visit, and then settles there."""
+    core = core_of(load_personality("house_cat"), mood_mean=0.5, forced_mode=Mode.EXPLORING)
+    core.drives.fatigue = 0.0
+    core.set_forced_mode(mode, 1.0)
+    person = np.array([1.5, -1.0, 0.0])
+    first = core.apply(int(SkillId.STAY), inputs_at((0.0, 0.0), person), 2.0)
+    assert first.skill is SkillId.WALK and first.outcome is Outcome.TO_PERSON
+    assert core.stop_blocked() is None  # not stopped by the mode's walk block
+    there = core.apply(int(SkillId.STAY), inputs_at(first.goal[:2], person), 6.0)
+    assert there.skill is not SkillId.WALK
+    # settled for this visit: no second walk, though the person moves a little
+    later = core.apply(int(SkillId.STAY), inputs_at(first.goal[:2], person + 0.5), 10.0)
+    assert later.skill is not SkillId.WALK
+    # without a person, or unsociable, the paper's block holds
+    shy = core_of(load_personality("house_cat"), mood_mean=-0.5, forced_mode=mode)
+    assert shy.apply(int(SkillId.STAY), inputs_at((0.0, 0.0), person), 2.0).skill is not \
+        SkillId.WALK
