@@ -70,7 +70,8 @@ class Personality:
     approach_person: bool = False
     """while the mood's sociability is above 0, the goals of OBSERVING and EXPLORING (a
     vantage spot, a waypoint) and of RESTING and GROOMING (a comfort spot) become a spot
-    beside the person (/petcat/person): it comes over, and naps by its person"""
+    beside the person (/petcat/person): it comes over (in RESTING and GROOMING, which
+    block walk, once per visit before it settles), and naps by its person"""
     walk_to_rest: bool = False
     """RESTING begun away from a comfort spot (bed, couch, sunny patch) first walks there,
     whatever the policy proposes, then rests as usual (the paper blocks walk in RESTING)"""
