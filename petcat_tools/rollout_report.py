@@ -320,20 +320,25 @@ def table_markdown(report: dict[str, object]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot_budget(report: dict[str, object], path: str | pathlib.Path) -> None:
-    """Stacked bars: this cat's posture budget and Smit et al. 2024's."""
+def plot_budget(report: dict[str, object] | list[dict[str, object]],
+                path: str | pathlib.Path, labels: list[str] | None = None,
+                title: str = "posture budget") -> None:
+    """Stacked bars: the posture budget of one report (or one bar per report, ``labels``)
+    and Smit et al. 2024's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ours = report["posture"]["budget_percent"]
+    reports = report if isinstance(report, list) else [report]
+    labels = labels or ["this cat"] * len(reports)
     names = ["lying", "sitting", "crouched", "standing", "grooming", "eating", "active",
              "fallen"]
-    columns = {"this cat": [ours.get(n, 0.0) for n in names],
-               "pet cats\n(Smit et al. 2024)": [posture.SMIT_2024.get(n, 0.0) for n in names]}
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    bottoms = [0.0, 0.0]
+    columns = {label: [r["posture"]["budget_percent"].get(n, 0.0) for n in names]
+               for label, r in zip(labels, reports, strict=True)}
+    columns["pet cats\n(Smit et al. 2024)"] = [posture.SMIT_2024.get(n, 0.0) for n in names]
+    fig, ax = plt.subplots(figsize=(3.5 + 1.0 * len(columns), 4.5))
+    bottoms = [0.0] * len(columns)
     colors = plt.cm.tab10.colors
     for i, name in enumerate(names):
         heights = [columns[k][i] for k in columns]
@@ -342,7 +347,7 @@ def plot_budget(report: dict[str, object], path: str | pathlib.Path) -> None:
     ax.set_ylabel("% of the time")
     ax.set_ylim(0, 100)
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
-    ax.set_title("posture budget")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
