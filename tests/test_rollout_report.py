@@ -213,3 +213,29 @@ def test_posture_budget_from_the_recorded_trunk(report_and_recording, tmp_path) 
     png = tmp_path / "budget.png"
     plot_budget(report, png)
     assert png.stat().st_size > 10_000
+
+
+def test_runs_are_summarized_side_by_side_against_smit(report_and_recording, tmp_path,
+                                                        capsys) -> None:
+    import json
+
+    from petcat_tools.behaviour_budget import summarize
+
+    report, _ = report_and_recording
+    dirs = []
+    for seed in (1, 2):
+        d = tmp_path / f"run{seed}"
+        d.mkdir()
+        (d / "rollout.json").write_text(json.dumps(
+            {"args": {"personality": "house_cat", "seed": str(seed)}, "report": report}))
+        dirs.append(d)
+    png = tmp_path / "both.png"
+    assert summarize(dirs, png) == 0
+    out = capsys.readouterr().out
+    sitting = 100 * 4.0 / 19.9
+    assert f"| sitting | {sitting:.1f} | {sitting:.1f} | {sitting:.1f} | 36.6 | " \
+           f"{sitting - 36.6:+.1f} |" in out
+    assert "house_cat seed 1" in out and "house_cat seed 2" in out
+    assert png.stat().st_size > 10_000
+    with pytest.raises(SystemExit, match="no rollout.json"):
+        summarize([tmp_path / "nowhere"])
