@@ -69,9 +69,9 @@ def run_rollout(policy: BrainPolicy, duration: float, seed: int, variant: Varian
     env = BrainEnv(config)
     obs, _ = env.reset(seed=seed)
     start = env.episode_start  # the reset ran the first decision period already
-    done, total_reward, steps = False, 0.0, 0
+    done, total_reward, steps, info = False, 0.0, 0, {}
     while not done:
-        obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
         total_reward += reward
         steps += 1
         done = terminated or truncated
@@ -79,6 +79,8 @@ def run_rollout(policy: BrainPolicy, duration: float, seed: int, variant: Varian
     metrics["personality"] = (personality or Personality()).name
     metrics.update(seed=seed, variant=variant.name, policy=policy.name,
                    mean_step_reward=total_reward / max(steps, 1))
+    if "behaviour" in info:
+        metrics["behaviour"] = info["behaviour"]
     return env, metrics
 
 

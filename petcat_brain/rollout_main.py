@@ -10,6 +10,11 @@ pass/fail checks, and writes JSON.
     python scripts/brain_rollout.py --duration 600 --seed 0 --fixed-period 2.0
     python scripts/brain_rollout.py --duration 600 --seed 0 --mood-zero
     python scripts/brain_rollout.py --duration 600 --ablations --seeds 0 1 2   # side by side
+    python scripts/brain_rollout.py --personality house_cat --duration 3600 --budget --mood-zero
+
+``--budget`` also classifies the posture from the physics state, as
+``scripts/behaviour_budget.py`` does from a graph recording, and prints the time budget
+next to pet cats' (Smit et al. 2024): a fast in-process look (no ROS) at a personality.
 
 ``--policy auto`` (default) uses models/brain.zip when it verifies, else a uniform-random
 policy through the same masks (with a warning); ``trained`` insists on the model.
@@ -25,8 +30,9 @@ import time
 
 import torch
 
-from petcat_brain import rollout
+from petcat_brain import posture, rollout
 from petcat_brain.brain_core import BRAIN_MODEL, POLICY_KINDS, load_policy
+from petcat_brain.env import BrainEnvConfig
 from petcat_brain.installed import installed_skills
 from petcat_brain.personality import DEFAULT, PersonalityError, bundled, load_personality
 from petcat_runtime import manifest
@@ -45,6 +51,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="run the full brain and all three ablations on the same seeds")
     p.add_argument("--personality", default=DEFAULT,
                    help=f"a bundled personality ({', '.join(bundled())}) or a YAML file")
+    p.add_argument("--budget", action="store_true",
+                   help="also print the posture budget next to pet cats' (Smit et al. 2024)")
     p.add_argument("--out", default="runs/brain_rollout.json", help="JSON report")
     return p.parse_args(argv)
 
@@ -61,6 +69,16 @@ def chosen_variants(args: argparse.Namespace) -> list[rollout.Variant]:
     return [rollout.Variant(name, attractor_enabled=not args.attractor_off,
                             decision_period=args.fixed_period,
                             mood_enabled=not args.mood_zero)]
+
+
+def budget_report(behaviour: dict) -> str:
+    """The posture budget (percent of the time) next to Smit et al. 2024, and the naps."""
+    ours = {c: behaviour.get(f"{c}_pct") or 0.0 for c in posture.CATEGORIES}
+    spot = behaviour.get("lying_in_nap_spot_pct")
+    return (posture.budget_table(ours)
+            + f"\nlying in a nap spot: {'-' if spot is None else f'{spot:.0f} %'}, ball pushed "
+            f"{behaviour.get('ball_pushed_m') or 0.0:.1f} m, mode switches "
+            f"{behaviour['mode_switches_per_min']:.2f}/min")
 
 
 def skills_note() -> str | None:
@@ -96,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"WARNING: {warning}", flush=True)
             t0 = time.perf_counter()
             _, m = rollout.run_rollout(policy, args.duration, seed, variant,
+                                       env_config=BrainEnvConfig(record_behaviour=args.budget),
                                        personality=personality)
             m["wall_s"] = round(time.perf_counter() - t0, 1)
             rows.append(m)
@@ -103,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"in {m['wall_s']} s wall ({variant.meaning})", flush=True)
             print(rollout.table1(m))
             print(rollout.summary_line(m))
+            if args.budget:
+                print(budget_report(m["behaviour"]))
             print("checks:", ", ".join(f"{k} {'PASS' if v else 'FAIL'}"
                                       for k, v in m["checks"].items()), flush=True)
             if variant.name == rollout.FULL.name:

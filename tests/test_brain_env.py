@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from petcat_brain import rollout
+from petcat_brain import posture, rollout
 from petcat_brain.attractor import MODES, Outcome
 from petcat_brain.brain_core import BrainConfig, RandomPolicy, load_policy
 from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
@@ -343,6 +343,23 @@ def test_rollout_script_writes_json(tmp_path, monkeypatch):
     data = json.loads(out.read_text())
     assert data["rollouts"][0]["seed"] == 2 and data["variants"] == ["full"]
     assert "checks" in data["rollouts"][0]
+    assert "behaviour" not in data["rollouts"][0]  # only with --budget
+
+
+def test_rollout_script_budget_prints_the_posture_budget(tmp_path, capsys):
+    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "brain_rollout.py"
+    spec = importlib.util.spec_from_file_location("brain_rollout", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "r.json"
+    script.main(["--duration", "30", "--seed", "2", "--policy", "random", "--budget",
+                 "--personality", "house_cat", "--mood-zero", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert "| behaviour | this cat | pet cats (Smit et al. 2024) |" in printed
+    data = json.loads(out.read_text())
+    assert data["variants"] == ["mood_zero"]
+    behaviour = data["rollouts"][0]["behaviour"]
+    assert sum(behaviour[f"{c}_pct"] for c in posture.CATEGORIES) == pytest.approx(100.0)
 
 
 def test_evaluation_episodes_are_paired_and_independent_of_order(tmp_path):
