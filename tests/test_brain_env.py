@@ -330,14 +330,16 @@ def test_attractor_off_rollout_has_no_modes_and_every_proposal_passes():
     assert list(m["skill_dispatches"]) == ["none"]
 
 
-def test_rollout_script_writes_json(tmp_path, monkeypatch):
-    import importlib.util
-    import pathlib
-
+def rollout_script():
     path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "brain_rollout.py"
     spec = importlib.util.spec_from_file_location("brain_rollout", path)
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
+    return script
+
+
+def test_rollout_script_writes_json(tmp_path):
+    script = rollout_script()
     out = tmp_path / "r.json"
     script.main(["--duration", "20", "--seed", "2", "--policy", "random", "--out", str(out)])
     data = json.loads(out.read_text())
@@ -347,10 +349,7 @@ def test_rollout_script_writes_json(tmp_path, monkeypatch):
 
 
 def test_rollout_script_budget_prints_the_posture_budget(tmp_path, capsys):
-    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "brain_rollout.py"
-    spec = importlib.util.spec_from_file_location("brain_rollout", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = rollout_script()
     out = tmp_path / "r.json"
     script.main(["--duration", "30", "--seed", "2", "--policy", "random", "--budget",
                  "--personality", "house_cat", "--mood-zero", "--out", str(out)])
