@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from petcat_brain.attractor import MODES
+from petcat_brain.attractor import MODES, Outcome
 from petcat_brain.brain_core import BrainConfig, BrainPolicy
 from petcat_brain.env import BrainEnv, BrainEnvConfig
 from petcat_brain.metrics import timeline_metrics
@@ -32,6 +32,9 @@ from petcat_msgs_py.types import Mode
 #: Mean dwell per mode must lie in this range (issue 6), seconds.
 DWELL_TARGET = (8.0, 20.0)
 NO_WALK_MODES = (Mode.RESTING.value, Mode.GROOMING.value)
+#: Walks a personality directs past the mode's hard block (to a nap spot, a person, food).
+DIRECTED_WALKS = frozenset(o.value for o in (Outcome.TO_REST_SPOT, Outcome.TO_PERSON,
+                                             Outcome.TO_FOOD))
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,8 @@ def measure(env: BrainEnv, start: float, end: float) -> dict:
                                [m.value for m in MODES])
     dispatches = metrics["skill_dispatches"]
     decisions = env.log.decisions
-    walk_decided = sum(1 for d in decisions if d["mode"] in NO_WALK_MODES and d["skill"] == "walk")
+    walk_decided = sum(1 for d in decisions if d["mode"] in NO_WALK_MODES and d["skill"] == "walk"
+                       and d["outcome"] not in DIRECTED_WALKS)
     walk_switched = sum(dispatches.get(mode, {}).get("walk", 0) for mode in NO_WALK_MODES)
     # A decision deferred while get_up stands the robot up is not a period the brain drew:
     # the gap before it spans one period or more plus the get_up, so it is left out here.
@@ -122,10 +126,14 @@ def measure(env: BrainEnv, start: float, end: float) -> dict:
 def checks(m: dict, attractor: bool, personality: Personality | None = None
            ) -> dict[str, bool]:
     """The paper's pass/fail criteria for one rollout (the 8-20 s dwell band is the paper's
-    personality's; another is held to its own minimum dwell)."""
+    personality's; another is held to its own minimum dwell). A personality that walks to
+    a nap spot, a person or food in RESTING/GROOMING is held to no walk *the policy* chose
+    there; the executor's walks in those modes then include the directed ones."""
     personality = personality or Personality()
+    directs_walks = (personality.walk_to_rest or personality.approach_person
+                     or personality.drives.enabled)
     out = {"no_walk_in_resting_or_grooming": m["walk_decided_in_resting_or_grooming"] == 0
-           and m["walk_switched_in_resting_or_grooming"] == 0}
+           and (directs_walks or m["walk_switched_in_resting_or_grooming"] == 0)}
     if attractor:
         dwell = [v["mean_dwell_s"] for v in m["modes"].values()]
         out["all_six_modes_visited"] = m["modes_visited"] == len(MODES)

@@ -323,6 +323,20 @@ def test_short_rollout_measures_modes_dispatches_and_switches():
     assert "RESTING" in rollout.table1(m)
 
 
+def test_walks_a_personality_directs_do_not_fail_the_no_walk_check():
+    from petcat_brain.personality import load_personality
+
+    # three executor walks in RESTING/GROOMING, none of them the policy's choice
+    m = {"walk_decided_in_resting_or_grooming": 0, "walk_switched_in_resting_or_grooming": 3}
+    assert not rollout.checks(m, attractor=False)["no_walk_in_resting_or_grooming"]
+    house_cat = load_personality("house_cat")
+    assert rollout.checks(m, attractor=False, personality=house_cat)[
+        "no_walk_in_resting_or_grooming"]
+    m["walk_decided_in_resting_or_grooming"] = 1  # a walk the policy chose there still fails
+    assert not rollout.checks(m, attractor=False, personality=house_cat)[
+        "no_walk_in_resting_or_grooming"]
+
+
 def test_attractor_off_rollout_has_no_modes_and_every_proposal_passes():
     _, m = rollout.run_rollout(RandomPolicy(0), 40.0, seed=1, variant=rollout.ATTRACTOR_OFF)
     assert m["modes_visited"] == 0
