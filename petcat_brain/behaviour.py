@@ -134,7 +134,8 @@ class BehaviourTracker:
         seen = [i for i, b in enumerate(self.ball_xy) if np.isfinite(b).all()]
         out["ball_pushed_m"] = posture.ball_pushed_m(
             np.asarray([self.ball_xy[i] for i in seen]).reshape(-1, 2),
-            np.asarray([self.xy[i] for i in seen]).reshape(-1, 2))
+            np.asarray([self.xy[i] for i in seen]).reshape(-1, 2),
+            np.asarray([self.speed[i] for i in seen]))
         out["walk_goals_reached_pct"] = (100.0 * self.walk_goals_reached / self.walk_goals
                                          if self.walk_goals else None)  # (JSON: no NaN)
         out["mode_switches_per_min"] = self.mode_switches / minutes

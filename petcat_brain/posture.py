@@ -86,15 +86,18 @@ BALL_NEAR_TRUNK = 0.5
 NAP_BOUT_S = 60.0
 
 
-def ball_pushed_m(ball_xy: np.ndarray, trunk_xy: np.ndarray) -> float:
-    """How far the ball travelled (m) between consecutive samples while it was within
-    BALL_NEAR_TRUNK of the trunk (arrays (n, 2) sampled at the same times)."""
+def ball_pushed_m(ball_xy: np.ndarray, trunk_xy: np.ndarray, trunk_speed: np.ndarray) -> float:
+    """How far the cat moved the ball (m): the ball's travel between consecutive samples
+    while it was within BALL_NEAR_TRUNK of a moving trunk (planar speed above
+    ACTIVE_SPEED), so a ball the person rolls against a still cat does not count (arrays
+    of n samples at the same times: (n, 2), (n, 2), (n,))."""
     ball, trunk = (np.asarray(a, dtype=np.float64).reshape(-1, 2) for a in (ball_xy, trunk_xy))
+    moving = np.asarray(trunk_speed, dtype=np.float64).reshape(-1) > ACTIVE_SPEED
     if len(ball) < 2:
         return 0.0
-    near = np.linalg.norm(ball - trunk, axis=1) <= BALL_NEAR_TRUNK
+    pushing = (np.linalg.norm(ball - trunk, axis=1) <= BALL_NEAR_TRUNK) & moving
     step = np.linalg.norm(np.diff(ball, axis=0), axis=1)
-    return float(np.sum(step[near[:-1] | near[1:]]))
+    return float(np.sum(step[pushing[:-1] | pushing[1:]]))
 
 
 def naps_in_spot(found: list[Bout], t: np.ndarray, in_spot: np.ndarray) -> dict[str, float]:

@@ -263,7 +263,8 @@ def posture_report(rec: Recording, start: float, end: float) -> dict[str, object
         dt = np.diff(t, append=end)
         out["head_down_away_from_bowl_s"] = float(np.sum(dt[away]))
     if len(rec.ball_t):
-        out["ball_pushed_m"] = posture.ball_pushed_m(_nearest(rec.ball_t, rec.ball_xy, t), xy)
+        out["ball_pushed_m"] = posture.ball_pushed_m(_nearest(rec.ball_t, rec.ball_xy, t), xy,
+                                                     rec.odom_speed[inside])
     return out
 
 
@@ -316,7 +317,7 @@ def table_markdown(report: dict[str, object]) -> str:
                          f"{pose['head_down_away_from_bowl_s']:.1f} s")
         if "ball_pushed_m" in pose:
             lines.append(f"- ball moved by the cat (within {posture.BALL_NEAR_TRUNK} m of the "
-                         f"trunk): {pose['ball_pushed_m']:.1f} m")
+                         f"moving trunk): {pose['ball_pushed_m']:.1f} m")
     return "\n".join(lines) + "\n"
 
 

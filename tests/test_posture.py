@@ -81,15 +81,18 @@ def test_the_skills_own_poses_are_told_apart_from_the_robots_state() -> None:
         "crouched", "lying")
 
 
-def test_only_the_ball_the_cat_is_at_counts_as_pushed() -> None:
+def test_only_the_ball_a_moving_cat_is_at_counts_as_pushed() -> None:
     t = np.arange(0.0, 10.0, 0.1)
     trunk = np.zeros((t.size, 2))
+    walking = np.full(t.size, 0.3)
     ball = np.stack([0.3 + 0.1 * t, np.zeros(t.size)], axis=1)  # rolls off at 0.1 m/s
-    pushed = posture.ball_pushed_m(ball, trunk)
+    pushed = posture.ball_pushed_m(ball, trunk, walking)
     # within 0.5 m of the trunk only while x <= 0.5: 0.2 m of its 1 m roll (+ one 1 cm step
     # that leaves the circle)
     assert pushed == pytest.approx(0.2, abs=0.011)
-    assert posture.ball_pushed_m(ball + 5.0, trunk) == 0.0
+    assert posture.ball_pushed_m(ball + 5.0, trunk, walking) == 0.0
+    # the person's ball bouncing off a cat that sits still is not the cat's doing
+    assert posture.ball_pushed_m(ball, trunk, np.zeros(t.size)) == 0.0
 
 
 def test_naps_count_where_the_long_lying_bouts_were() -> None:

@@ -16,9 +16,10 @@ SKILLS = [(0.0, "stay"), (2.0, "crouch"), (10.0, "get_up"), (12.0, "walk"), (18.
 TILTED = (10.0, 12.0)  # on its side (projected gravity z = 0) while getting up
 FOLDED = (4.0, 6.0)  # calves commanded to -2.80 rad (past a Go1's -2.721) with kp > 0
 LIMP_FOLDED = (6.0, 7.0)  # the same targets with kp 0: no position term, not counted
-WALKING = (12.0, 18.0)  # the trunk moves at 0.5 m/s
+WALKING = (12.0, 18.0)  # the trunk walks from x = 0 to 3 m at 0.5 m/s
 SITTING = (0.0, 4.0)  # the legs in the sit pose, the trunk 21 degrees nose-up
-BALL_NUDGED = (0.0, 2.0)  # the ball rolls 0.02 m per sample beside the trunk, then away
+BALL_ROLLED_BY = (0.0, 2.0)  # the person's ball rolls past the still cat, 0.02 m a sample
+BALL_PUSHED = (15.0, 18.0)  # the walking cat pushes the ball ahead of it, 0.05 m a sample
 
 
 def _command(t: float):
@@ -42,6 +43,7 @@ def _odom(t: float, stamp):
     msg.header.stamp = stamp
     msg.header.frame_id = topics.ODOM_FRAME
     msg.pose.pose.position.z = 0.10 if t >= 18.0 else 0.28  # lies down at 18 s
+    msg.pose.pose.position.x = 0.5 * (min(max(t, WALKING[0]), WALKING[1]) - WALKING[0])
     msg.twist.twist.linear.x = 0.5 if WALKING[0] <= t < WALKING[1] else 0.0
     return msg
 
@@ -66,9 +68,13 @@ def _ball(t: float, stamp):
     msg = PointStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = topics.ODOM_FRAME
-    near = BALL_NUDGED[0] <= t < BALL_NUDGED[1]
-    # nudged along beside the cat, then rolled away by someone else, 0.05 m a sample
-    msg.point.x = 0.1 + 0.2 * t if near else 0.5 + 0.5 * (t - BALL_NUDGED[1])
+    if t < BALL_ROLLED_BY[1]:
+        x = 0.1 + 0.2 * t  # past the still cat, then on until it stops at 1.8 m
+    elif t < BALL_PUSHED[0]:
+        x = min(0.5 + 0.5 * (t - BALL_ROLLED_BY[1]), 1.8)
+    else:  # 0.3 m ahead of the walking trunk, then at rest where it left it
+        x = 0.3 + 0.5 * (min(t, BALL_PUSHED[1]) - WALKING[0])
+    msg.point.x = x
     return msg
 
 
@@ -202,10 +208,9 @@ def test_posture_budget_from_the_recorded_trunk(report_and_recording, tmp_path) 
     assert share["lying"] == pytest.approx(100 * 1.9 / 19.9, abs=1.0)
     assert share["standing"] == pytest.approx(100 * 6.0 / 19.9, abs=1.0)
     assert pose["lying_bouts"]["n"] == 1 and pose["sitting_bouts"]["n"] == 1
-    # the ball the cat nudged beside it (0.02 m a sample while within 0.5 m), not the roll
-    # someone gave it far off
-    # (0.4 m, and the first 0.05 m step of the roll, which starts at the circle's edge)
-    assert pose["ball_pushed_m"] == pytest.approx(0.45, abs=0.011)
+    # the ball the walking cat pushed ahead of it (1.5 m), not the person's roll past it
+    # while it sat still (0.4 m within 0.5 m of the trunk) nor the rest of that roll
+    assert pose["ball_pushed_m"] == pytest.approx(1.5, abs=0.011)
     assert pose["head_down_away_from_bowl_s"] == 0.0
     assert "| active | 30.2 % | 2.8 % |" in table_markdown(report)
     from petcat_tools.rollout_report import plot_budget
