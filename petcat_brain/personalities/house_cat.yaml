@@ -3,31 +3,35 @@
 # Mood dimensions: energy, alertness, sociability, curiosity, comfort, play.
 name: house_cat
 description: a settled adult house cat; long stays in a mode, low energy
-mode_persistence: 1.0
-min_dwell_s: 20.0
+mode_persistence: 1.5
+min_dwell_s: 30.0
 temperature: 0.7
 decision_period_s: [3.0, 8.0]
-mood: {time_constant: 300.0, stationary_std: 0.25, mean: [-0.9, 0.45, 0.6, -0.2, 0.4, -0.2]}
+mood: {time_constant: 300.0, stationary_std: 0.25, mean: [-1.0, 0.45, 0.3, -0.2, 0.4, -0.2]}
 # People (/petcat/touch, /petcat/person): petting calms it and makes it sociable, and a
 # sociable house cat walks over to a person instead of a vantage spot or a waypoint, and
 # rests or grooms beside them instead of on its bed.
 touch_response: 1.0
 approach_person: true
 # Naps where a cat naps: a nap (below) begun away from the bed, the couch or the sunny
-# patch walks there first (slowly: walk runs at 0.3 of its speed in RESTING), then lies down.
+# patch walks there first (slowly: walk runs at 0.3 m/s in RESTING), then lies down.
 walk_to_rest: true
 # Cat postures in place of the paper's skills: resting without being tired it loafs
-# (sits), it sits to watch and once it has walked to where it watches from, it washes when
-# the brain would crouch while watching, and in GROOMING it sits and licks its paws.
+# (sits, or crouches), it sits to watch and once it has walked to where it watches from,
+# it washes when the brain would crouch while watching, and in GROOMING it sits and licks
+# its paws. It lies down only to nap: a lie_belly the policy picks while awake becomes a
+# sit or a crouch (a few seconds' lying between two sits is not a cat's).
 postures:
-  RESTING: {stay: sit, crouch: sit, lie_belly: sit}
-  OBSERVING: {stay: sit, crouch: groom, walk: sit}
+  RESTING: {stay: sit, lie_belly: sit}
+  OBSERVING: {stay: sit, crouch: groom, walk: sit, lie_belly: sit}
   GROOMING: {stay: groom, crouch: groom, lie_belly: sit}
-  EXPLORING: {stay: sit}
-  PLAYING: {stay: sit}
+  STALKING: {lie_belly: crouch}
+  EXPLORING: {lie_belly: sit}
+  PLAYING: {lie_belly: crouch}
 # Drives: being awake tires it (walking twice as fast) and lying rests it; tired, it naps
-# (a RESTING visit begun at fatigue 0.5 holds until it is rested), rested its energy rises.
+# (a RESTING visit begun at fatigue 0.5 holds until it is fully rested), rested its
+# energy rises: tired after about 15 minutes awake, it naps for 5-6 minutes.
 # Hungry about every 35 minutes: a 2-minute meal at the bowl, then a 2-minute wash.
-drives: {fatigue_awake_s: 2400.0, fatigue_rest_s: 700.0, fatigue_mood: 0.2,
+drives: {fatigue_awake_s: 1800.0, fatigue_rest_s: 640.0, fatigue_mood: 0.2, wake_fatigue: 0.0,
          hungry_after_s: 2100.0, meal_s: 120.0, groom_after_meal_s: 120.0, hunger_mood: 0.1}
 
