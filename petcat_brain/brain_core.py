@@ -298,6 +298,7 @@ class BrainCore:
                 self._step_drives(t)
                 self._time = t
                 self._wake_if_rested(t)
+                self._doze_if_tired()
                 change = self.attractor.check(self.mood.mode_drive(), hold=self.nap_holds())
                 if change is not None:
                     changes.append(change)
@@ -315,6 +316,16 @@ class BrainCore:
             self.napping = False
             self.to_rest_spot = False
             self.attractor.restart_persistence(t)
+
+    def _doze_if_tired(self) -> None:
+        """A cat loafing in RESTING that grows tired falls asleep: the visit becomes a nap
+        (without this, a long loaf begun rested would keep a tired cat from ever napping)."""
+        p = self.drives.params
+        if (not self.napping and self.mode is Mode.RESTING and p.fatigue_awake_s > 0.0
+                and self.drives.fatigue >= p.nap_fatigue):
+            self.napping = True
+            self.to_rest_spot = self.config.personality.walk_to_rest
+            self._rest_walk_since = None
 
     def nap_holds(self) -> bool:
         """A nap keeps RESTING until the cat is rested (``DriveParams.wake_fatigue``)."""

@@ -142,6 +142,12 @@ def test_a_tired_cat_naps_until_rested_and_a_rested_one_loafs() -> None:
     assert not rested.napping and not rested.to_rest_spot
     assert rested.apply(int(SkillId.LIE_BELLY), inputs_at((0.0, 0.0)), 2.0).skill is \
         SkillId.SIT
+    # loafing on, it grows tired and falls asleep: the same RESTING visit becomes a nap
+    awake_s = (p.drives.nap_fatigue - 0.1) * p.drives.fatigue_awake_s
+    rested.advance(2.0 + 1.1 * awake_s)
+    assert rested.mode is Mode.RESTING and rested.napping and rested.nap_holds()
+    nap = rested.apply(int(SkillId.STAY), inputs_at((0.0, 0.0)), 3.0 + 1.1 * awake_s)
+    assert nap.skill is SkillId.WALK and nap.outcome is Outcome.TO_REST_SPOT
 
 
 def test_postures_replace_the_brains_choice_by_mode_and_walk_only_on_arrival() -> None:
