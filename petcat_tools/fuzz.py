@@ -480,7 +480,7 @@ def _ent_frame(rng, msg):
 
 def _ent_unknown_tag(rng, msg):
     m = _marker(rng, msg)
-    m.text = ",".join([*m.text.split(","), str(rng.choice(("fluffy", "SOFT", "food", "warm ",
+    m.text = ",".join([*m.text.split(","), str(rng.choice(("fluffy", "SOFT", "bowl", "warm ",
                                                             "danger", "toy")))])
     if m.text.endswith(",warm "):  # "warm " strips to a valid tag
         m.text = m.text[:-1] + "th"

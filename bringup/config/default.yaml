@@ -92,7 +92,7 @@ skill_executor:
     stale_timeout: 0.1
 
     # skill requested until the first /petcat/skill
-    # one of: walk, crouch, lie_belly, stay
+    # one of: walk, crouch, lie_belly, stay, sit, groom, eat
     initial_skill: stay
 
     # folder holding walk.pt / crouch.pt and MANIFEST.json; '' = the project's models/
