@@ -323,9 +323,13 @@ class BrainCore:
         p = self.drives.params
         if (not self.napping and self.mode is Mode.RESTING and p.fatigue_awake_s > 0.0
                 and self.drives.fatigue >= p.nap_fatigue):
-            self.napping = True
-            self.to_rest_spot = self.config.personality.walk_to_rest
-            self._rest_walk_since = None
+            self._begin_nap()
+
+    def _begin_nap(self) -> None:
+        """Nap from here on: first walk to a comfort spot if the personality does."""
+        self.napping = True
+        self.to_rest_spot = self.config.personality.walk_to_rest
+        self._rest_walk_since = None
 
     def nap_holds(self) -> bool:
         """A nap keeps RESTING until the cat is rested (``DriveParams.wake_fatigue``)."""
@@ -459,8 +463,7 @@ class BrainCore:
             self.meal = None
             self._groom_until = now + drives.params.groom_after_meal_s
             if self.napping:  # a meal in the middle of a nap: back to the nap spot after
-                self.to_rest_spot = self.config.personality.walk_to_rest
-                self._rest_walk_since = None
+                self._begin_nap()
         if now < self._groom_until:
             return SkillId.GROOM, Outcome.AFTER_MEAL, here
         return None
@@ -471,11 +474,11 @@ class BrainCore:
         # With fatigue, only a tired cat naps: a RESTING visit begun at nap_fatigue or more
         # walks to a comfort spot and lies down; a rested cat loafs where it is, in the
         # personality's postures.
-        self.napping = mode is Mode.RESTING and (
-            drives.params.fatigue_awake_s <= 0.0
-            or drives.fatigue >= drives.params.nap_fatigue)
-        self.to_rest_spot = self.napping and self.config.personality.walk_to_rest
+        self.napping = self.to_rest_spot = False
         self._rest_walk_since = None
+        if mode is Mode.RESTING and (drives.params.fatigue_awake_s <= 0.0
+                                     or drives.fatigue >= drives.params.nap_fatigue):
+            self._begin_nap()
         self._settled_by_person = False
         self._person_walk_since: float | None = None
 
