@@ -17,12 +17,12 @@ approach_person: true
 # patch walks there first (slowly: walk runs at 0.3 m/s in RESTING), then lies down.
 walk_to_rest: true
 # Cat postures in place of the paper's skills: resting without being tired it loafs
-# (sits, or crouches), it sits to watch and once it has walked to where it watches from,
-# it washes when the brain would crouch while watching, and in GROOMING it sits and licks
+# sitting (a low loaf crouch was a few seconds' lying between sits), it sits to watch and
+# once it has walked to where it watches from, it washes when the brain would crouch while watching, and in GROOMING it sits and licks
 # its paws. It lies down only to nap: a lie_belly the policy picks while awake becomes a
 # sit or a crouch (a few seconds' lying between two sits is not a cat's).
 postures:
-  RESTING: {stay: sit, lie_belly: sit}
+  RESTING: {stay: sit, lie_belly: sit, crouch: sit}
   OBSERVING: {stay: sit, crouch: groom, walk: sit, lie_belly: sit}
   GROOMING: {stay: groom, crouch: groom, lie_belly: sit}
   STALKING: {lie_belly: crouch}
