@@ -18,9 +18,10 @@ approach_person: true
 walk_to_rest: true
 # Cat postures in place of the paper's skills: resting without being tired it loafs
 # sitting (a low loaf crouch was a few seconds' lying between sits), it sits to watch and
-# once it has walked to where it watches from, it washes when the brain would crouch while watching, and in GROOMING it sits and licks
-# its paws. It lies down only to nap: a lie_belly the policy picks while awake becomes a
-# sit or a crouch (a few seconds' lying between two sits is not a cat's).
+# once it has walked to where it watches from, it washes when the brain would crouch
+# while watching, and in GROOMING it sits and licks its paws. It lies down only to nap: a
+# lie_belly the policy picks while awake becomes a sit or a crouch (a few seconds' lying
+# between two sits is not a cat's).
 postures:
   RESTING: {stay: sit, lie_belly: sit, crouch: sit}
   OBSERVING: {stay: sit, crouch: groom, walk: sit, lie_belly: sit}
