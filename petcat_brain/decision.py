@@ -170,10 +170,10 @@ class GoalSelector:
                play_target: np.ndarray | None, person: np.ndarray | None = None,
                nap: bool = False) -> np.ndarray:
         """Goal for ``mode``; with the attractor off (mode None) any goal kind, at random.
-        With a ``person`` to go to, the vantage, waypoint and comfort goals (OBSERVING,
-        EXPLORING, RESTING, GROOMING) become a spot beside the person: a sociable cat
-        settles by its person rather than on its bed. A ``nap`` picks its comfort spot
-        among the sunny patch too (``NAP_TAGS``)."""
+        With a ``person`` to go to, the vantage, waypoint, comfort and ball goals
+        (OBSERVING, EXPLORING, RESTING, GROOMING, PLAYING) become a spot beside the person:
+        a sociable cat settles by its person rather than on its bed, and plays with them.
+        A ``nap`` picks its comfort spot among the sunny patch too (``NAP_TAGS``)."""
         trunk_xy = np.asarray(trunk_xy, dtype=float)[:2]
         if mode is None:
             kind = list(GoalKind)[int(self._rng.integers(len(GoalKind)))]
@@ -262,8 +262,9 @@ class GoalSelector:
         return nearest + outward / n * GOAL_CLEARANCE
 
 
-#: The goal kinds a sociable cat replaces with a spot beside a person.
-_GOALS_BY_A_PERSON = (GoalKind.VANTAGE, GoalKind.WAYPOINT, GoalKind.COMFORT)
+#: The goal kinds a sociable cat replaces with a spot beside a person: it plays with its
+#: person (a hand, a wand) rather than chasing the ball away from them.
+_GOALS_BY_A_PERSON = (GoalKind.VANTAGE, GoalKind.WAYPOINT, GoalKind.COMFORT, GoalKind.BALL)
 
 
 def beside(trunk_xy: np.ndarray, person_xy: np.ndarray,

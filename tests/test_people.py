@@ -83,7 +83,8 @@ def test_the_papers_cat_ignores_touches():
     (Mode.GROOMING, 0.5, "house_cat", True),
     (Mode.OBSERVING, -0.5, "house_cat", False),  # not in the mood for company
     (Mode.RESTING, -0.5, "house_cat", False),
-    (Mode.PLAYING, 0.5, "house_cat", False),  # the ball comes first
+    (Mode.PLAYING, 0.5, "house_cat", True),  # plays with its person, not off after the ball
+    (Mode.STALKING, 0.5, "house_cat", False),  # stalks the ball
     (Mode.OBSERVING, 0.5, "paper", False),
 ])
 def test_a_sociable_cat_walks_to_a_person(mode, sociability, personality, goes):
@@ -96,7 +97,7 @@ def test_a_sociable_cat_walks_to_a_person(mode, sociability, personality, goes):
         # on the cat's side of the person
         assert np.linalg.norm(decision.goal[:2]) < np.linalg.norm(person[:2])
     else:
-        assert distance > PERSON_STANDOFF + 0.05 or mode is Mode.PLAYING
+        assert distance > PERSON_STANDOFF + 0.05
 
 
 def test_a_sociable_house_cat_walks_to_its_person_to_nap():
