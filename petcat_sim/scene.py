@@ -45,8 +45,11 @@ ENTITIES: tuple[Entity, ...] = (
            rgba="0.30 0.35 0.55 1", soft=True),
     Entity("couch_back", ("obstacle",), (-2.1, 2.8, 0.4), (0.8, 0.1, 0.4),
            rgba="0.26 0.30 0.50 1"),
-    Entity("cat_bed", ("soft",), (2.2, 2.2, 0.04), (0.35, 0.35, 0.04),
-           rgba="0.75 0.30 0.35 1", soft=True),
+    # The cat bed is a flat pad that does not collide: the walk was trained on a flat floor,
+    # and stepping up onto an 8 cm cushion tripped it (a fall in 12 of 24 seeded walk-on,
+    # nap, walk-off trials; two falls in one house_cat hour on the graph).
+    Entity("cat_bed", ("soft",), (2.2, 2.2, 0.005), (0.35, 0.35, 0.005),
+           rgba="0.75 0.30 0.35 1", collides=False),
     Entity("sun_patch", ("warm",), (2.1, -2.1, 0.001), (0.6, 0.7, 0.001),
            rgba="1.0 0.9 0.4 0.45", collides=False),
     # The food bowl is flat and does not collide: the cat stands over it to eat, and the
