@@ -28,6 +28,12 @@ TEMPERATURE = 0.8
 MIN_DWELL_S = 8.0
 CHECK_INTERVAL_S = 4.0
 SUPPRESSION_PROBABILITY = 0.70
+# The persistence bonus stops growing after this many minimum dwells. Growing without end it
+# made a mode absorbing: the leave probability per check fell as (1 + t / dwell)^-(p / T),
+# which for p / T > 1 sums to less than one, so some visits never ended (a house cat held
+# OBSERVING for the last 37 minutes of an hour on the graph). Saturated, every check leaves
+# with at least a fixed probability, so a visit's length has a geometric tail.
+PERSISTENCE_SATURATION_DWELLS = 4.0
 # Tolerance for "held >= 8 s" so a dwell of exactly 8 s computed in floating point counts.
 _TIME_EPS = 1e-9
 
@@ -175,7 +181,8 @@ class ModeAttractor:
     ) -> None:
         """``persistence``: the current mode's logit at a check grows by persistence x
         log(1 + time in mode / min dwell), the accumulated time-in-mode the paper names as
-        an attractor input (0, the paper's release: a check redraws from the mood alone)."""
+        an attractor input (0, the paper's release: a check redraws from the mood alone);
+        the time counts up to ``PERSISTENCE_SATURATION_DWELLS`` minimum dwells."""
         if temperature <= 0 or min_dwell < 0 or check_interval <= 0 or persistence < 0:
             raise ValueError("temperature and check_interval must be > 0, min_dwell and "
                              "persistence >= 0")
@@ -247,7 +254,8 @@ class ModeAttractor:
         """The mode softmax at a check, the current mode favoured by its time so far."""
         p = mode_probabilities(mood_drive, self.temperature)
         if self.persistence > 0 and self.mode is not None and time_in_mode > 0:
-            stay = self.persistence * np.log1p(time_in_mode / max(self.min_dwell, 1.0))
+            dwells = min(time_in_mode / max(self.min_dwell, 1.0), PERSISTENCE_SATURATION_DWELLS)
+            stay = self.persistence * np.log1p(dwells)
             p = p.copy()
             p[MODES.index(self.mode)] *= np.exp(stay / self.temperature)
             p /= p.sum()

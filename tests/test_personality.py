@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from petcat_brain.attractor import MODES, ModeAttractor
 from petcat_brain.brain_core import BrainConfig, BrainCore
 from petcat_brain.params import BrainParams
 from petcat_brain.personality import (
@@ -15,6 +16,7 @@ from petcat_brain.personality import (
     load_personality,
     parse_personality,
 )
+from petcat_msgs_py.types import Mode
 from petcat_runtime.params import ConfigError
 
 
@@ -95,3 +97,16 @@ def test_the_brain_parameter_is_checked_before_the_node_starts() -> None:
     assert BrainParams.from_values({"personality": "kitten"}).loaded_personality.name == "kitten"
     with pytest.raises(ConfigError, match="personality"):
         BrainParams.from_values({"personality": "grumpy"})
+
+
+def test_persistence_saturates_so_that_every_visit_can_end() -> None:
+    # Unbounded, the bonus made the chance of leaving shrink so fast that some visits never
+    # ended; saturated, every check after 4 minimum dwells leaves with the same chance.
+    attractor = ModeAttractor(rng=0, temperature=0.7, min_dwell=30.0, persistence=1.5)
+    drive = np.zeros(3)  # mood dims 0-2
+    attractor.start(0.0, drive, initial_mode=Mode.OBSERVING)
+    current = MODES.index(Mode.OBSERVING)
+    stay = {t: attractor.probabilities(drive, t)[current] for t in (30.0, 60.0, 120.0, 1e3, 1e5)}
+    assert stay[30.0] < stay[60.0] < stay[120.0]
+    assert stay[1e3] == pytest.approx(stay[120.0]) and stay[1e5] == pytest.approx(stay[120.0])
+    assert 1.0 - stay[1e5] > 0.1, stay
