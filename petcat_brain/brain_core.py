@@ -222,7 +222,9 @@ class BrainCore:
             rng=streams[1], temperature=p.temperature, min_dwell=p.min_dwell_s,
             persistence=p.mode_persistence) if cfg.attractor_enabled else None
         self.gate = SkillGate(rng=streams[2])
-        self.goals = GoalSelector(streams[3], self._entities)
+        self.goals = GoalSelector(streams[3], self._entities,
+                                  spot_choice_m=p.spot_choice_m,
+                                  stay_on_spot=p.stay_on_spot)
         self.periods = DecisionPeriodSampler(streams[4], fixed=cfg.decision_period,
                                              low=p.decision_period_s[0],
                                              high=p.decision_period_s[1])

@@ -38,6 +38,9 @@ PERSON_STANDOFF = 0.5
 #: A cat eating stands with its trunk centre this far from the bowl (m): the lowered head
 #: is then over it.
 EAT_STANDOFF = 0.3
+#: A comfort or vantage spot d metres farther than the nearest is chosen with relative weight
+#: exp(-d / this): nearer spots are likelier, a far one is chosen sometimes (cats do).
+SPOT_CHOICE_M = 2.0
 _WAYPOINT_TRIES = 64
 
 
@@ -138,8 +141,16 @@ class GoalSelector:
     """
 
     def __init__(self, rng: np.random.Generator,
-                 entities: Iterable[Entity] | None = None) -> None:
+                 entities: Iterable[Entity] | None = None,
+                 spot_choice_m: float = SPOT_CHOICE_M, stay_on_spot: bool = False) -> None:
+        """``spot_choice_m``: a spot d metres away is chosen with weight exp(-d / this);
+        ``stay_on_spot``: a visit begun in a nap spot (``in_nap_spot``) keeps to it, its
+        comfort or vantage spot is where the cat is."""
+        if spot_choice_m <= 0:
+            raise ValueError(f"spot_choice_m must be > 0, got {spot_choice_m}")
         self._rng = rng
+        self.spot_choice_m = spot_choice_m
+        self.stay_on_spot = stay_on_spot
         self._visit_spot: np.ndarray | None = None
         self.set_entities(default_entities() if entities is None else entities)
 
@@ -218,12 +229,11 @@ class GoalSelector:
 
     def _spot(self, trunk_xy: np.ndarray, spots: list[Entity]) -> np.ndarray:
         if self._visit_spot is None:
-            if not spots:
+            if not spots or (self.stay_on_spot and in_nap_spot(trunk_xy, self.nap_spots)):
                 self._visit_spot = trunk_xy.copy()
             else:
-                # Nearer spots are likelier, but a far one is chosen sometimes (cats do).
                 d = np.array([distance_to_footprint(trunk_xy, footprint_of(s)) for s in spots])
-                p = np.exp(-d / 2.0)
+                p = np.exp(-(d - d.min()) / self.spot_choice_m)
                 pick = spots[int(self._rng.choice(len(spots), p=p / p.sum()))]
                 self._visit_spot = self.approach_point(trunk_xy, pick)
         return self._visit_spot

@@ -5,7 +5,8 @@ once the cat is in it (``mode_persistence``: the current mode's logit at a check
 log(1 + time in mode / min dwell)), the minimum dwell, the softmax temperature, the range of
 the decision period, and the mood process (time constant, spread, long-run mean per
 dimension), how it takes to people, which cat postures replace the brain's skills in which
-mode (``postures``), and its homeostatic drives (``drives``: fatigue and naps, hunger and
+mode (``postures``), where it goes to rest and to watch (``spot_choice_m``,
+``stay_on_spot``), and its homeostatic drives (``drives``: fatigue and naps, hunger and
 meals at the food bowl; ``petcat_brain.drives``). ``paper`` is exactly the paper's
 parameters, and the default. The bundled ones live in ``petcat_brain/personalities/``; a
 user's own is any YAML file with the same keys::
@@ -20,6 +21,8 @@ user's own is any YAML file with the same keys::
     touch_response: 1.0
     approach_person: true
     walk_to_rest: true
+    spot_choice_m: 1.0
+    stay_on_spot: true
     postures: {OBSERVING: {stay: sit, walk: sit}, GROOMING: {stay: groom}}
     drives: {fatigue_awake_s: 1800, fatigue_rest_s: 900, fatigue_mood: 0.3,
              hungry_after_s: 3600, meal_s: 90}
@@ -38,7 +41,7 @@ import numpy as np
 import yaml
 
 from petcat_brain.attractor import MIN_DWELL_S, TEMPERATURE
-from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S
+from petcat_brain.decision import PERIOD_HIGH_S, PERIOD_LOW_S, SPOT_CHOICE_M
 from petcat_brain.drives import DriveParams
 from petcat_brain.mood import MOOD_DIM, MoodParams
 from petcat_msgs_py.types import Mode, SkillId
@@ -80,6 +83,13 @@ class Personality:
     posture, e.g. (RESTING, stay, sit); for ``walk``, only a walk to a goal the cat has
     already reached (it settles there rather than standing about). Empty: as the brain
     chose (the paper's cat never sits or grooms)"""
+    spot_choice_m: float = SPOT_CHOICE_M
+    """> 0; a comfort or vantage spot d metres farther than the nearest is chosen with
+    relative weight exp(-d / spot_choice_m): small, the cat keeps to its nearest spot"""
+    stay_on_spot: bool = False
+    """a mode visit begun on the bed, the couch or the sunny patch keeps to it: the cat
+    watches (OBSERVING's vantage) and rests from where it is instead of walking to another
+    spot (a nap still walks to a nap spot when it begins elsewhere)"""
     drives: DriveParams = field(default_factory=DriveParams)
     """fatigue, hunger and grooming after meals (``petcat_brain.drives``); off by default"""
 
@@ -89,7 +99,8 @@ class Personality:
 
 
 BOUNDS = {"mode_persistence": (0.0, 20.0), "min_dwell_s": (0.0, 3600.0),
-          "temperature": (0.05, 10.0), "touch_response": (0.0, 5.0)}
+          "temperature": (0.05, 10.0), "touch_response": (0.0, 5.0),
+          "spot_choice_m": (0.05, 20.0)}
 MOOD_KEYS = {"time_constant", "stationary_std", "mean"}
 #: Brain skills a posture may replace (walk only once its goal is reached, so the cat still
 #: goes where the brain sends it), and the skills that may replace them (eat happens at the
@@ -233,7 +244,7 @@ def parse_personality(raw: object, where: str) -> Personality:
         values["postures"] = _postures(where, raw["postures"])
     if "drives" in raw:
         values["drives"] = _drives(where, raw["drives"])
-    for key in ("approach_person", "walk_to_rest"):
+    for key in ("approach_person", "walk_to_rest", "stay_on_spot"):
         if key in raw:
             if not isinstance(raw[key], bool):
                 raise PersonalityError(f"{where}: {key} = {raw[key]!r} must be true or false")

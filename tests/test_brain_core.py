@@ -402,6 +402,40 @@ def test_goals_fit_the_mode_and_stay_inside_the_room():
     assert all(np.array_equal(first, goals.select(Mode.RESTING, trunk, None)) for _ in range(20))
 
 
+def test_a_small_spot_choice_scale_keeps_the_cat_to_its_nearest_spot():
+    """From beside the bed, a scale of 2 m picks the couch now and then; 0.3 m almost never."""
+    trunk = np.array([1.6, 2.2])  # just west of the cat bed, 3+ m from the couch
+    bed = next(footprint_of(e) for e in default_entities() if e.name == "cat_bed")
+
+    def share_on_bed(scale: float) -> float:
+        goals = GoalSelector(np.random.default_rng(1), spot_choice_m=scale)
+        on_bed = 0
+        for _ in range(400):
+            goals.new_visit()
+            on_bed += distance_to_footprint(goals.select(Mode.RESTING, trunk, None)[:2],
+                                            bed) <= 0.45
+        return on_bed / 400
+
+    assert 0.6 < share_on_bed(2.0) < 0.95
+    assert share_on_bed(0.3) > 0.99
+    with pytest.raises(ValueError, match="spot_choice_m"):
+        GoalSelector(np.random.default_rng(0), spot_choice_m=0.0)
+
+
+def test_a_cat_that_stays_on_its_spot_watches_from_its_bed():
+    on_bed, centre = np.array([2.2, 2.2]), np.array([0.0, 0.0])
+    vantage = [footprint_of(e) for e in default_entities() if e.name in ("couch", "sun_patch")]
+    for stay in (False, True):
+        goals = GoalSelector(np.random.default_rng(3), stay_on_spot=stay)
+        for _ in range(20):
+            goals.new_visit()
+            watch = goals.select(Mode.OBSERVING, on_bed, None)[:2]
+            assert np.allclose(watch, on_bed) == stay  # the bed is no vantage spot
+            goals.new_visit()
+            away = goals.select(Mode.OBSERVING, centre, None)[:2]
+            assert min(distance_to_footprint(away, f) for f in vantage) <= 0.45 + 1e-9
+
+
 # --------------------------------------------------------------------------- BrainCore
 
 

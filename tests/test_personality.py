@@ -66,6 +66,7 @@ def test_house_cat_stays_in_a_mode_longer_than_the_paper_brain_and_the_kitten() 
     ({"description": "no name"}, "'name'.*required"),
     ({"name": "x", "mode_persistence": -1}, "mode_persistence = -1 is outside"),
     ({"name": "x", "temperature": 0}, "temperature = 0 is outside"),
+    ({"name": "x", "spot_choice_m": 0}, "spot_choice_m = 0 is outside"),
     ({"name": "x", "min_dwell_s": "long"}, "not a finite number"),
     ({"name": "x", "decision_period_s": [4.0, 1.0]}, "low <= high"),
     ({"name": "x", "decision_period_s": 3.0}, r"\[low, high\]"),
