@@ -224,7 +224,7 @@ class BrainCore:
         self.gate = SkillGate(rng=streams[2])
         self.goals = GoalSelector(streams[3], self._entities,
                                   spot_choice_m=p.spot_choice_m,
-                                  stay_on_spot=p.stay_on_spot)
+                                  watch_in_place=p.watch_in_place)
         self.periods = DecisionPeriodSampler(streams[4], fixed=cfg.decision_period,
                                              low=p.decision_period_s[0],
                                              high=p.decision_period_s[1])

@@ -142,15 +142,14 @@ class GoalSelector:
 
     def __init__(self, rng: np.random.Generator,
                  entities: Iterable[Entity] | None = None,
-                 spot_choice_m: float = SPOT_CHOICE_M, stay_on_spot: bool = False) -> None:
+                 spot_choice_m: float = SPOT_CHOICE_M, watch_in_place: bool = False) -> None:
         """``spot_choice_m``: a spot d metres away is chosen with weight exp(-d / this);
-        ``stay_on_spot``: a visit begun in a nap spot (``in_nap_spot``) keeps to it, its
-        comfort or vantage spot is where the cat is."""
+        ``watch_in_place``: the vantage spot of a visit is where the cat is when it begins."""
         if spot_choice_m <= 0:
             raise ValueError(f"spot_choice_m must be > 0, got {spot_choice_m}")
         self._rng = rng
         self.spot_choice_m = spot_choice_m
-        self.stay_on_spot = stay_on_spot
+        self.watch_in_place = watch_in_place
         self._visit_spot: np.ndarray | None = None
         self.set_entities(default_entities() if entities is None else entities)
 
@@ -202,7 +201,8 @@ class GoalSelector:
             goal = self._spot(trunk_xy, [e for e in self.entities
                                          if any(e.has_tag(t) for t in tags)])
         elif kind is GoalKind.VANTAGE:
-            spots = [e for e in self.entities if e.has_tag("warm") or e.has_tag("elevated")]
+            spots = [] if self.watch_in_place else [
+                e for e in self.entities if e.has_tag("warm") or e.has_tag("elevated")]
             goal = self._spot(trunk_xy, spots)
         else:
             goal = self.waypoint(trunk_xy)
@@ -229,7 +229,7 @@ class GoalSelector:
 
     def _spot(self, trunk_xy: np.ndarray, spots: list[Entity]) -> np.ndarray:
         if self._visit_spot is None:
-            if not spots or (self.stay_on_spot and in_nap_spot(trunk_xy, self.nap_spots)):
+            if not spots:
                 self._visit_spot = trunk_xy.copy()
             else:
                 d = np.array([distance_to_footprint(trunk_xy, footprint_of(s)) for s in spots])

@@ -6,7 +6,7 @@ log(1 + time in mode / min dwell)), the minimum dwell, the softmax temperature, 
 the decision period, and the mood process (time constant, spread, long-run mean per
 dimension), how it takes to people, which cat postures replace the brain's skills in which
 mode (``postures``), where it goes to rest and to watch (``spot_choice_m``,
-``stay_on_spot``), and its homeostatic drives (``drives``: fatigue and naps, hunger and
+``watch_in_place``), and its homeostatic drives (``drives``: fatigue and naps, hunger and
 meals at the food bowl; ``petcat_brain.drives``). ``paper`` is exactly the paper's
 parameters, and the default. The bundled ones live in ``petcat_brain/personalities/``; a
 user's own is any YAML file with the same keys::
@@ -22,7 +22,7 @@ user's own is any YAML file with the same keys::
     approach_person: true
     walk_to_rest: true
     spot_choice_m: 1.0
-    stay_on_spot: true
+    watch_in_place: true
     postures: {OBSERVING: {stay: sit, walk: sit}, GROOMING: {stay: groom}}
     drives: {fatigue_awake_s: 1800, fatigue_rest_s: 900, fatigue_mood: 0.3,
              hungry_after_s: 3600, meal_s: 90}
@@ -86,10 +86,9 @@ class Personality:
     spot_choice_m: float = SPOT_CHOICE_M
     """> 0; a comfort or vantage spot d metres farther than the nearest is chosen with
     relative weight exp(-d / spot_choice_m): small, the cat keeps to its nearest spot"""
-    stay_on_spot: bool = False
-    """a mode visit begun on the bed, the couch or the sunny patch keeps to it: the cat
-    watches (OBSERVING's vantage) and rests from where it is instead of walking to another
-    spot (a nap still walks to a nap spot when it begins elsewhere)"""
+    watch_in_place: bool = False
+    """OBSERVING watches from where the cat is when the visit begins instead of walking to
+    a vantage spot (the sunny patch, the couch): a walk there is a posture at once"""
     drives: DriveParams = field(default_factory=DriveParams)
     """fatigue, hunger and grooming after meals (``petcat_brain.drives``); off by default"""
 
@@ -244,7 +243,7 @@ def parse_personality(raw: object, where: str) -> Personality:
         values["postures"] = _postures(where, raw["postures"])
     if "drives" in raw:
         values["drives"] = _drives(where, raw["drives"])
-    for key in ("approach_person", "walk_to_rest", "stay_on_spot"):
+    for key in ("approach_person", "walk_to_rest", "watch_in_place"):
         if key in raw:
             if not isinstance(raw[key], bool):
                 raise PersonalityError(f"{where}: {key} = {raw[key]!r} must be true or false")

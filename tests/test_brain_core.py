@@ -422,18 +422,19 @@ def test_a_small_spot_choice_scale_keeps_the_cat_to_its_nearest_spot():
         GoalSelector(np.random.default_rng(0), spot_choice_m=0.0)
 
 
-def test_a_cat_that_stays_on_its_spot_watches_from_its_bed():
-    on_bed, centre = np.array([2.2, 2.2]), np.array([0.0, 0.0])
+def test_a_cat_that_watches_in_place_keeps_its_visit_spot():
     vantage = [footprint_of(e) for e in default_entities() if e.name in ("couch", "sun_patch")]
-    for stay in (False, True):
-        goals = GoalSelector(np.random.default_rng(3), stay_on_spot=stay)
+    trunk, later = np.array([2.2, 2.2]), np.array([1.0, 1.0])
+    for in_place in (False, True):
+        goals = GoalSelector(np.random.default_rng(3), watch_in_place=in_place)
         for _ in range(20):
             goals.new_visit()
-            watch = goals.select(Mode.OBSERVING, on_bed, None)[:2]
-            assert np.allclose(watch, on_bed) == stay  # the bed is no vantage spot
-            goals.new_visit()
-            away = goals.select(Mode.OBSERVING, centre, None)[:2]
-            assert min(distance_to_footprint(away, f) for f in vantage) <= 0.45 + 1e-9
+            watch = goals.select(Mode.OBSERVING, trunk, None)[:2]
+            if in_place:  # where the visit began, however far the cat has drifted since
+                assert np.allclose(watch, trunk)
+                assert np.allclose(goals.select(Mode.OBSERVING, later, None)[:2], trunk)
+            else:
+                assert min(distance_to_footprint(watch, f) for f in vantage) <= 0.45 + 1e-9
 
 
 # --------------------------------------------------------------------------- BrainCore
