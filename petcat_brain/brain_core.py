@@ -442,7 +442,9 @@ class BrainCore:
         if bowl is None or SkillId.WALK not in self.installed:
             return None
         at_bowl = bool(np.hypot(*(np.asarray(trunk_xy, dtype=float)[:2] - bowl)) <= AT_BOWL)
-        if self.meal is None and drives.hungry:
+        # A napping cat sleeps on when it grows hungry and eats once it wakes: a meal in the
+        # middle of a nap split it in two, the second part often short and by the bowl.
+        if self.meal is None and drives.hungry and not self.nap_holds():
             self.meal, self._meal_since = "to_food", now
             self._meal_goal = goals.bowl_spot(trunk_xy)
         if self.meal == "to_food":

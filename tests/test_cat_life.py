@@ -150,6 +150,25 @@ def test_a_tired_cat_naps_until_rested_and_a_rested_one_loafs() -> None:
     assert nap.skill is SkillId.WALK and nap.outcome is Outcome.TO_REST_SPOT
 
 
+def test_a_napping_cat_that_grows_hungry_sleeps_on_and_eats_when_it_wakes() -> None:
+    p = load_personality("house_cat")
+    core = core_of(p, forced_mode=Mode.OBSERVING)
+    core.drives.fatigue = 0.9
+    core.set_forced_mode(None, 1.0)
+    core.set_forced_mode(Mode.RESTING, 1.0)
+    core.set_forced_mode(None, 1.0)
+    bed = np.array([2.2, 2.2])
+    assert core.apply(int(SkillId.STAY), inputs_at(bed), 2.0).skill is SkillId.LIE_BELLY
+    core.drives.hunger = 1.0
+    asleep = core.apply(int(SkillId.STAY), inputs_at(bed), 3.0)
+    assert asleep.skill is SkillId.LIE_BELLY and asleep.outcome is not Outcome.TO_FOOD
+    nap_s = (0.9 - p.drives.wake_fatigue) * p.drives.fatigue_rest_s
+    core.advance(3.0 + 1.1 * nap_s)
+    assert not core.nap_holds() and core.drives.hungry
+    awake = core.apply(int(SkillId.STAY), inputs_at(bed), 4.0 + 1.1 * nap_s)
+    assert awake.skill is SkillId.WALK and awake.outcome is Outcome.TO_FOOD
+
+
 def test_postures_replace_the_brains_choice_by_mode_and_walk_only_on_arrival() -> None:
     core = core_of(load_personality("house_cat"), forced_mode=Mode.OBSERVING)
     assert core.apply(int(SkillId.STAY), inputs_at((0.0, 0.0)), 1.0).skill is SkillId.SIT
