@@ -165,7 +165,7 @@ class ModeChange:
     time: float
     previous: Mode | None
     mode: Mode
-    reason: str  # "initial", "sampled", "forced", "released"
+    reason: str  # "initial", "sampled", "forced", "released", "tired"
 
 
 class ModeAttractor:
@@ -235,6 +235,13 @@ class ModeAttractor:
         if mode == self.mode:
             return None
         return self._enter(mode, now, "forced")
+
+    def switch(self, mode: Mode, now: float, reason: str) -> ModeChange | None:
+        """Enter ``mode`` now, whatever the dwell (a drive's doing, e.g. an exhausted cat
+        falls asleep); unlike ``force`` it pins nothing: later checks sample as usual."""
+        if mode == self.mode:
+            return None
+        return self._enter(mode, now, reason)
 
     def restart_persistence(self, now: float) -> None:
         """The current mode's persistence accrues afresh from ``now`` (a nap held the mode

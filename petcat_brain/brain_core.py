@@ -301,7 +301,8 @@ class BrainCore:
                 self._time = t
                 self._wake_if_rested(t)
                 self._doze_if_tired()
-                change = self.attractor.check(self.mood.mode_drive(), hold=self.nap_holds())
+                change = self._fall_asleep_if_exhausted(t) or self.attractor.check(
+                    self.mood.mode_drive(), hold=self.nap_holds())
                 if change is not None:
                     changes.append(change)
                     self._new_visit(change.mode)
@@ -326,6 +327,17 @@ class BrainCore:
         if (not self.napping and self.mode is Mode.RESTING and p.fatigue_awake_s > 0.0
                 and self.drives.fatigue >= p.nap_fatigue):
             self._begin_nap()
+
+    def _fall_asleep_if_exhausted(self, t: float) -> ModeChange | None:
+        """At ``DriveParams.sleep_fatigue`` the cat goes to sleep whatever its mode (after
+        a meal under way): RESTING, and a nap. Without it a long awake visit held fatigue
+        at its cap, and an hour's sleep depended on when RESTING happened to be drawn."""
+        p = self.drives.params
+        if (p.fatigue_awake_s <= 0.0 or self.drives.fatigue < p.sleep_fatigue
+                or self.mode is Mode.RESTING or self._forced is not None
+                or self.meal is not None):
+            return None
+        return self.attractor.switch(Mode.RESTING, t, "tired")
 
     def _begin_nap(self) -> None:
         """Nap from here on: first walk to a comfort spot if the personality does."""

@@ -48,6 +48,9 @@ class DriveParams:
     comfort spot (``walk_to_rest``) and lies down there (whether the brain chose stay,
     crouch or lie_belly); otherwise it rests in the personality's postures where it is (a
     loaf)"""
+    sleep_fatigue: float = 1.0
+    """at this fatigue the cat falls asleep whatever its mode: RESTING begins at the next
+    mode check, and it is a nap (a meal under way is finished first)"""
     wake_fatigue: float = 0.05
     """a nap holds RESTING until fatigue is down to this"""
     hunger_mood: float = 0.0

@@ -109,7 +109,7 @@ POSTURE_TARGETS = ("crouch", "lie_belly", "stay", "sit", "groom")
 DRIVE_BOUNDS = {"hungry_after_s": (0.0, 86400.0), "meal_s": (1.0, 3600.0),
                 "groom_after_meal_s": (0.0, 3600.0), "fatigue_awake_s": (0.0, 86400.0),
                 "fatigue_rest_s": (1.0, 86400.0), "fatigue_mood": (0.0, 2.0),
-                "hunger_mood": (0.0, 2.0), "nap_fatigue": (0.0, 1.0),
+                "hunger_mood": (0.0, 2.0), "nap_fatigue": (0.0, 1.0), "sleep_fatigue": (0.0, 1.0),
                 "wake_fatigue": (0.0, 1.0)}
 
 
@@ -197,7 +197,12 @@ def _drives(where: str, raw: object) -> DriveParams:
     if "initial_hunger" in raw:
         values["initial_hunger"] = _pair(where, "drives.initial_hunger", raw["initial_hunger"],
                                          0.0, 1.0)
-    return DriveParams(**values)
+    params = DriveParams(**values)
+    if params.sleep_fatigue < params.nap_fatigue:
+        raise PersonalityError(f"{where}: drives.sleep_fatigue = {params.sleep_fatigue:g} is "
+                               f"below nap_fatigue = {params.nap_fatigue:g}; an exhausted cat "
+                               "must be tired enough to nap")
+    return params
 
 
 def _bounded(where: str, key: str, value: object, low: float, high: float) -> float:

@@ -3,6 +3,8 @@ postures, and their checks; the paper's brain has none of it."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -150,6 +152,30 @@ def test_a_tired_cat_naps_until_rested_and_a_rested_one_loafs() -> None:
     assert nap.skill is SkillId.WALK and nap.outcome is Outcome.TO_REST_SPOT
 
 
+def test_an_exhausted_cat_falls_asleep_whatever_its_mode_but_eats_first() -> None:
+    p = replace(load_personality("house_cat"), drives=DriveParams(
+        fatigue_awake_s=900.0, fatigue_rest_s=400.0, nap_fatigue=0.7, sleep_fatigue=0.9,
+        wake_fatigue=0.0, hungry_after_s=1500.0, initial_hunger=(0.0, 0.0)))
+    core = core_of(p, forced_mode=Mode.OBSERVING)
+    core.set_forced_mode(None, 0.5)
+    core.drives.fatigue = 0.89
+    core.advance(6.0)  # a check at 4 s: not yet exhausted, OBSERVING holds its dwell
+    assert core.mode is Mode.OBSERVING
+    core.drives.fatigue = 0.9
+    core.advance(9.0)  # the next check, long before the minimum dwell is over
+    assert core.mode is Mode.RESTING and core.napping
+    assert core.attractor.history[-1].reason == "tired"
+    # hungry and exhausted: the meal under way is finished first
+    hungry = core_of(p, forced_mode=Mode.OBSERVING)
+    hungry.set_forced_mode(None, 0.5)
+    hungry.drives.hunger = 1.0
+    assert hungry.apply(int(SkillId.STAY), inputs_at((0.0, 0.0)), 1.0).outcome is \
+        Outcome.TO_FOOD
+    hungry.drives.fatigue = 0.95
+    hungry.advance(9.0)
+    assert hungry.mode is Mode.OBSERVING
+
+
 def test_a_napping_cat_that_grows_hungry_sleeps_on_and_eats_when_it_wakes() -> None:
     p = load_personality("house_cat")
     core = core_of(p, forced_mode=Mode.OBSERVING)
@@ -170,7 +196,9 @@ def test_a_napping_cat_that_grows_hungry_sleeps_on_and_eats_when_it_wakes() -> N
 
 
 def test_postures_replace_the_brains_choice_by_mode_and_walk_only_on_arrival() -> None:
-    core = core_of(load_personality("house_cat"), forced_mode=Mode.OBSERVING)
+    postures = (("OBSERVING", "stay", "sit"), ("OBSERVING", "crouch", "groom"),
+                ("OBSERVING", "walk", "sit"), ("GROOMING", "stay", "groom"))
+    core = core_of(Personality(name="watcher", postures=postures), forced_mode=Mode.OBSERVING)
     assert core.apply(int(SkillId.STAY), inputs_at((0.0, 0.0)), 1.0).skill is SkillId.SIT
     assert core.apply(int(SkillId.CROUCH), inputs_at((0.0, 0.0)), 2.0).skill is SkillId.GROOM
     walk = core.apply(int(SkillId.WALK), inputs_at((0.0, 0.0)), 3.0)
@@ -179,6 +207,10 @@ def test_postures_replace_the_brains_choice_by_mode_and_walk_only_on_arrival() -
     assert there.skill is SkillId.SIT  # arrived: it sits there
     core.set_forced_mode(Mode.GROOMING, 5.0)
     assert core.apply(int(SkillId.STAY), inputs_at((0.0, 0.0)), 6.0).skill is SkillId.GROOM
+    # watching in place, the walk's goal is where the visit began: it sits there at once
+    in_place = core_of(Personality(name="homebody", postures=postures, watch_in_place=True),
+                       forced_mode=Mode.OBSERVING)
+    assert in_place.apply(int(SkillId.WALK), inputs_at((0.0, 0.0)), 1.0).skill is SkillId.SIT
 
 
 def test_the_papers_cat_has_no_postures_no_drives_and_never_eats() -> None:
@@ -199,6 +231,7 @@ def test_the_papers_cat_has_no_postures_no_drives_and_never_eats() -> None:
     ({"drives": {"hungry_after_s": -5}}, "drives.hungry_after_s = -5 is outside"),
     ({"drives": {"appetite": 1}}, "unknown drives key"),
     ({"drives": {"initial_hunger": [0.8, 0.2]}}, "needs 0 <= low <= high <= 1"),
+    ({"drives": {"nap_fatigue": 0.8, "sleep_fatigue": 0.6}}, "sleep_fatigue = 0.6 is below"),
 ])
 def test_bad_postures_and_drives_are_refused_by_name(raw, match) -> None:
     with pytest.raises(PersonalityError, match=match):
