@@ -9,30 +9,35 @@ temperature: 0.7
 decision_period_s: [3.0, 8.0]
 mood: {time_constant: 300.0, stationary_std: 0.25, mean: [-1.0, 0.45, 0.3, -0.2, 0.4, -0.2]}
 # People (/petcat/touch, /petcat/person): petting calms it and makes it sociable, and a
-# sociable house cat walks over to a person instead of a vantage spot or a waypoint, and
-# rests or grooms beside them instead of on its bed.
+# sociable house cat walks over to a person instead of a waypoint, and rests or grooms
+# beside them instead of on its bed.
 touch_response: 1.0
 approach_person: true
 # Naps where a cat naps: a nap (below) begun away from the bed, the couch or the sunny
 # patch walks there first (slowly: walk runs at 0.3 m/s in RESTING), then lies down.
 walk_to_rest: true
+# It keeps to the nearest spot (one a metre farther is chosen e^-2 as often), and it watches
+# from where it is: walking to the sunny patch or the couch whenever it grew watchful was a
+# third of its walking, and the spots are 4 m apart in the corners of the room.
+spot_choice_m: 0.5
+watch_in_place: true
 # Cat postures in place of the paper's skills: resting without being tired it loafs
-# sitting (a low loaf crouch was a few seconds' lying between sits), it sits to watch and
-# once it has walked to where it watches from, it washes when the brain would crouch
-# while watching, and in GROOMING it sits and licks its paws. It lies down only to nap: a
-# lie_belly the policy picks while awake becomes a sit or a crouch (a few seconds' lying
-# between two sits is not a cat's).
+# sitting (a low loaf crouch was a few seconds' lying between sits), it sits to watch (a
+# watching crouch stays a crouch), and in GROOMING it sits and licks its paws. It lies down
+# only to nap: a lie_belly the policy picks while awake becomes a sit or a crouch (a few
+# seconds' lying between two sits is not a cat's).
 postures:
   RESTING: {stay: sit, lie_belly: sit, crouch: sit}
-  OBSERVING: {stay: sit, crouch: groom, walk: sit, lie_belly: sit}
+  OBSERVING: {stay: sit, walk: sit, lie_belly: sit}
   GROOMING: {stay: groom, crouch: groom, lie_belly: sit}
   STALKING: {lie_belly: crouch}
   EXPLORING: {lie_belly: sit}
   PLAYING: {lie_belly: crouch}
-# Drives: being awake tires it (walking twice as fast) and lying rests it; tired, it naps
-# (a RESTING visit begun at fatigue 0.5 holds until it is fully rested), rested its
-# energy rises: tired after about 15 minutes awake, it naps for 5-6 minutes.
-# Hungry about every 35 minutes: a 2-minute meal at the bowl, then a 2-minute wash.
-drives: {fatigue_awake_s: 1800.0, fatigue_rest_s: 640.0, fatigue_mood: 0.2, wake_fatigue: 0.0,
-         hungry_after_s: 2100.0, meal_s: 120.0, groom_after_meal_s: 120.0, hunger_mood: 0.1}
-
+# Drives: being awake tires it (walking twice as fast) and lying rests it. Tired (fatigue
+# 0.7, after about 10 minutes awake) it naps when it next rests, exhausted (0.9) it falls
+# asleep whatever it is doing, and it sleeps until fully rested: naps of 4.7-6 minutes,
+# 3-4 an hour. Hungry about every 25 minutes: a 100 s meal at the bowl, then a 75 s wash
+# (a hungry cat does not wake to eat: it eats when it wakes).
+drives: {fatigue_awake_s: 900.0, fatigue_rest_s: 400.0, fatigue_mood: 0.2, nap_fatigue: 0.7,
+         sleep_fatigue: 0.9, wake_fatigue: 0.0, hungry_after_s: 1500.0, meal_s: 100.0,
+         groom_after_meal_s: 75.0, hunger_mood: 0.1}
