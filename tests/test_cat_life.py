@@ -43,6 +43,17 @@ def core_of(personality: Personality, forced_mode: Mode | None = None) -> BrainC
     return core
 
 
+def napping_core(personality: Personality, fatigue: float = 0.9) -> BrainCore:
+    """A core whose cat, this tired, was sent to RESTING and released: it naps."""
+    core = core_of(personality, forced_mode=Mode.OBSERVING)
+    core.drives.fatigue = fatigue
+    core.set_forced_mode(None, 1.0)
+    core.set_forced_mode(Mode.RESTING, 1.0)
+    assert core.napping
+    core.set_forced_mode(None, 1.0)  # released: only the nap keeps it in RESTING
+    return core
+
+
 def test_fatigue_rises_awake_twice_as_fast_walking_and_falls_lying() -> None:
     d = Drives(DriveParams(fatigue_awake_s=100.0, fatigue_rest_s=50.0),
                np.random.default_rng(0))
@@ -120,12 +131,7 @@ def test_a_bowl_it_cannot_reach_is_given_up_for_later() -> None:
 
 def test_a_tired_cat_naps_until_rested_and_a_rested_one_loafs() -> None:
     p = load_personality("house_cat")
-    tired = core_of(p, forced_mode=Mode.OBSERVING)
-    tired.drives.fatigue = 0.9
-    tired.set_forced_mode(None, 1.0)
-    tired.set_forced_mode(Mode.RESTING, 1.0)
-    assert tired.napping
-    tired.set_forced_mode(None, 1.0)  # released: only the nap keeps it in RESTING
+    tired = napping_core(p)
     assert tired.nap_holds()
     # lying whatever still skill the brain chooses (here: on its bed, nothing to walk to)
     bed = np.array([2.2, 2.2])
@@ -178,11 +184,7 @@ def test_an_exhausted_cat_falls_asleep_whatever_its_mode_but_eats_first() -> Non
 
 def test_a_napping_cat_that_grows_hungry_sleeps_on_and_eats_when_it_wakes() -> None:
     p = load_personality("house_cat")
-    core = core_of(p, forced_mode=Mode.OBSERVING)
-    core.drives.fatigue = 0.9
-    core.set_forced_mode(None, 1.0)
-    core.set_forced_mode(Mode.RESTING, 1.0)
-    core.set_forced_mode(None, 1.0)
+    core = napping_core(p)
     bed = np.array([2.2, 2.2])
     assert core.apply(int(SkillId.STAY), inputs_at(bed), 2.0).skill is SkillId.LIE_BELLY
     core.drives.hunger = 1.0
