@@ -33,11 +33,13 @@ postures:
   STALKING: {lie_belly: crouch}
   EXPLORING: {lie_belly: sit}
   PLAYING: {lie_belly: crouch}
-# Drives: being awake tires it (walking twice as fast) and lying rests it. Tired (fatigue
-# 0.7, after about 10 minutes awake) it naps when it next rests, exhausted (0.9) it falls
-# asleep whatever it is doing, and it sleeps until fully rested: naps of 4.7-6 minutes,
-# 3-4 an hour. Hungry about every 25 minutes: a 100 s meal at the bowl, then a 75 s wash
-# (a hungry cat does not wake to eat: it eats when it wakes).
-drives: {fatigue_awake_s: 900.0, fatigue_rest_s: 400.0, fatigue_mood: 0.2, nap_fatigue: 0.7,
+# Drives: being awake tires it (walking twice as fast) and lying rests it. At fatigue 0.9,
+# about 13 minutes awake, it falls asleep whatever it is doing (a meal under way first),
+# and it sleeps until fully rested: a nap of about 7 minutes every 20, three an hour. The
+# cycle is regular so that an hour holds three whole naps wherever it starts (naps begun
+# whenever RESTING was drawn after a lower nap_fatigue put three or four into an hour,
+# and lying with them swung by 8-10 points). Hungry about every 25 minutes: a 100 s meal
+# at the bowl, then a 75 s wash (a hungry cat does not wake to eat: it eats when it wakes).
+drives: {fatigue_awake_s: 895.0, fatigue_rest_s: 440.0, fatigue_mood: 0.2, nap_fatigue: 0.9,
          sleep_fatigue: 0.9, wake_fatigue: 0.0, hungry_after_s: 1500.0, meal_s: 100.0,
          groom_after_meal_s: 75.0, hunger_mood: 0.1}
