@@ -245,3 +245,28 @@ def test_a_users_postures_and_drives_load() -> None:
                            "drives": {"hungry_after_s": 600, "meal_s": 30}}, "mine.yaml")
     assert p.posture_map == {(Mode.OBSERVING, SkillId.STAY): SkillId.SIT}
     assert p.drives.hungry_after_s == 600.0 and p.drives.meal_s == 30.0
+
+
+def test_the_house_cats_sleep_wake_cycle_is_regular_three_naps_an_hour() -> None:
+    # Hunger off, so only the sleep-wake cycle decides; the cat stays on its bed.
+    p = load_personality("house_cat")
+    p = replace(p, drives=replace(p.drives, hungry_after_s=0.0))
+    core = core_of(p)
+    core.drives.fatigue = 0.0
+    bed = np.array([2.2, 2.2])
+    naps: list[list[float]] = []
+    for k in range(1, 2 * 3600 // 2):
+        t = 2.0 * k
+        lying = core.apply(int(SkillId.STAY), inputs_at(bed), t).skill is SkillId.LIE_BELLY
+        if lying and core.napping and (not naps or naps[-1][1] < t - 2.0):
+            assert core.drives.fatigue >= p.drives.sleep_fatigue - 0.01
+            naps.append([t, t])
+        elif lying and naps and naps[-1][1] == t - 2.0:
+            naps[-1][1] = t
+    starts = np.array([a for a, _ in naps])
+    lengths = np.array([b - a for a, b in naps[:-1]])
+    depth = p.drives.sleep_fatigue - p.drives.wake_fatigue
+    assert lengths == pytest.approx(depth * p.drives.fatigue_rest_s, abs=10.0)
+    assert lengths.min() >= 300.0  # every nap is a lying bout of 5 min or more
+    # asleep at the same fatigue each time: the cycle is regular and fits an hour 3 times
+    assert np.diff(starts) == pytest.approx(3600.0 / 3, rel=0.03)
