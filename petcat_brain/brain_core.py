@@ -423,7 +423,8 @@ class BrainCore:
             skill, outcome = SkillId.WALK, Outcome.TO_PERSON
         else:
             if skill is SkillId.HOLD:
-                # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING.
+                # HOLD would keep e.g. a walk begun in PLAYING running on into RESTING, or a
+                # crouch into a mode whose posture for it is a sit.
                 skill = self.stop_blocked() or SkillId.HOLD
             skill = self.posture_of(skill, arrived=bool(
                 np.hypot(*(np.asarray(trunk_xy, dtype=float)[:2] - goal[:2])) <= ARRIVED))
@@ -557,12 +558,21 @@ class BrainCore:
         return bool(np.hypot(*(trunk_xy - goal_xy)) <= REST_SPOT_REACHED)
 
     def stop_blocked(self) -> SkillId | None:
-        """STAY when the current mode hard-blocks the running skill (the mode changed while
-        it ran), else None. Callers send it at once at a mode change, not at the next
-        decision: a get_up in between would otherwise return to the blocked walk. A walk
-        to the rest spot is not stopped."""
-        if self.mode is None or skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
+        """What replaces the running skill now that the mode changed, else None: STAY (or
+        its posture) when the new mode hard-blocks it, or the personality's posture for it
+        in the new mode (``posture_of``; a crouch begun in PLAYING, held into RESTING where
+        the house cat sits, was the low resting crouch: seconds of lying between two sits).
+        Callers send it at once at a mode change, not at the next decision: a get_up in
+        between would otherwise return to the blocked walk. A walk to the rest spot, the
+        bowl or a person is not stopped."""
+        if self.mode is None:
             return None
+        if skill_status(self.mode, self.running) is not SkillStatus.BLOCKED:
+            posture = self.posture_of(self.running)
+            if posture is self.running:
+                return None
+            self.running = posture
+            return posture
         if (self.to_rest_spot or self.meal == "to_food"
                 or (self._person_walk_since is not None and not self._settled_by_person)) \
                 and self.running is SkillId.WALK:

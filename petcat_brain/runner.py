@@ -146,7 +146,7 @@ class BrainRunner:
         stop = self.core.stop_blocked() if changes else None
         if stop is not None:  # e.g. walking when RESTING begins: stay now, not next decision
             self.sink.send_skill(stop)
-            self.counts["blocked_skill_stopped"] += 1
+            self.counts["held_skill_replaced"] += 1
 
     # ------------------------------------------------------------------ inputs
     def on_base(self, base: BaseSample, now: float) -> None:

@@ -469,7 +469,7 @@ def window_metrics(before: dict, after: dict, probe: Probe,
         "brain_decisions": delta(brain, "decisions"),
         # Skill messages the brain sent: its decisions, and a stay when a mode change blocks
         # the running skill.
-        "brain_skill_messages": delta(brain, "decisions") + delta(brain, "blocked_skill_stopped"),
+        "brain_skill_messages": delta(brain, "decisions") + delta(brain, "held_skill_replaced"),
         "brain_waiting_for_odom": delta(brain, "waiting_for_odom"),
         "brain_mode_changes": delta(brain, "mode_changes"),
         "brain_entity_updates": delta(brain, "entity_updates"),

@@ -215,6 +215,24 @@ def test_postures_replace_the_brains_choice_by_mode_and_walk_only_on_arrival() -
     assert in_place.apply(int(SkillId.WALK), inputs_at((0.0, 0.0)), 1.0).skill is SkillId.SIT
 
 
+def test_a_skill_held_into_a_new_mode_takes_that_modes_posture() -> None:
+    postures = (("RESTING", "crouch", "sit"),)
+    core = core_of(Personality(name="loafer", postures=postures), forced_mode=Mode.PLAYING)
+    assert core.apply(int(SkillId.CROUCH), inputs_at((0.0, 0.0)), 1.0).skill is SkillId.CROUCH
+    core.set_forced_mode(Mode.RESTING, 2.0)
+    # at the mode change (the runner sends it at once) and on a HOLD decision after it
+    assert core.stop_blocked() is SkillId.SIT and core.running is SkillId.SIT
+    core.running = SkillId.CROUCH
+    assert core.apply(int(SkillId.HOLD), inputs_at((0.0, 0.0)), 3.0).skill is SkillId.SIT
+    assert core.stop_blocked() is None  # nothing left to replace
+    # without postures (the paper's cat) a held crouch stays a crouch
+    paper = core_of(Personality(name="plain"), forced_mode=Mode.PLAYING)
+    paper.apply(int(SkillId.CROUCH), inputs_at((0.0, 0.0)), 1.0)
+    paper.set_forced_mode(Mode.RESTING, 2.0)
+    assert paper.stop_blocked() is None
+    assert paper.apply(int(SkillId.HOLD), inputs_at((0.0, 0.0)), 3.0).skill is SkillId.HOLD
+
+
 def test_the_papers_cat_has_no_postures_no_drives_and_never_eats() -> None:
     p = load_personality("paper")
     assert p.postures == () and not p.drives.enabled
