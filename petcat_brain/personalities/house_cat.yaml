@@ -22,13 +22,14 @@ walk_to_rest: true
 spot_choice_m: 0.5
 watch_in_place: true
 # Cat postures in place of the paper's skills: resting without being tired it loafs
-# sitting (a low loaf crouch was a few seconds' lying between sits), it sits to watch (a
-# watching crouch stays a crouch), and in GROOMING it sits and licks its paws. It lies down
-# only to nap: a lie_belly the policy picks while awake becomes a sit or a crouch (a few
-# seconds' lying between two sits is not a cat's).
+# sitting (a low loaf crouch was a few seconds' lying between sits), it watches sitting or
+# crouched low (a watching stay is a crouch: sitting to watch whatever the brain chose made
+# it sit 5 points more and stand 4 less than pet cats), and in GROOMING it sits and licks
+# its paws. It lies down only to nap: a lie_belly the policy picks while awake becomes a sit
+# or a crouch (a few seconds' lying between two sits is not a cat's).
 postures:
   RESTING: {stay: sit, lie_belly: sit, crouch: sit}
-  OBSERVING: {stay: sit, walk: sit, lie_belly: sit}
+  OBSERVING: {stay: crouch, walk: sit, lie_belly: sit}
   GROOMING: {stay: groom, crouch: groom, lie_belly: sit}
   STALKING: {lie_belly: crouch}
   EXPLORING: {lie_belly: sit}
